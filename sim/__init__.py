@@ -1,0 +1,1 @@
+"""encsim orchestrator package: flight, frames, camera, rendering, the closed loop, campaigns, CLI."""
