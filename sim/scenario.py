@@ -134,6 +134,7 @@ class Scenario:
         """The validated config of a registered stage section (its defaults when absent)."""
         if name in self.sections:
             return self.sections[name]
+        _ensure_sections()
         return _SECTIONS[name]()
 
     def with_seed(self, seed: int) -> "Scenario":
@@ -143,8 +144,24 @@ class Scenario:
 _TOP_KEYS = {"name", "description", "seed", "duration_s", "geometry", "own", "intruder", "atmosphere", "rates"}
 
 
+_SECTION_MODULES = ("sim.sensor", "sim.avoidance", "sim.camera", "sim.scene", "sim.sensor_effects", "detector.config", "estimator.config")
+
+
+def _ensure_sections() -> None:
+    """Import the stage modules that register scenario sections (lazily: no import cycles)."""
+    import importlib
+
+    for mod in _SECTION_MODULES:
+        try:
+            importlib.import_module(mod)
+        except ModuleNotFoundError as exc:
+            if exc.name != mod:
+                raise
+
+
 def scenario_from_dict(data: dict[str, Any], source: str = "<dict>") -> Scenario:
     """Validate a scenario given as parsed TOML data."""
+    _ensure_sections()
     known = _TOP_KEYS | set(_SECTIONS)
     for key in data:
         if key not in known:

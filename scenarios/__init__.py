@@ -1,0 +1,1 @@
+"""Shipped scenario and campaign files (data)."""
