@@ -242,7 +242,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name, (add, _) in {**_COMMANDS, **_OPTIONAL, **_extra_commands()}.items():
-        add(sub)
+        try:
+            add(sub)
+        except ImportError as exc:  # a stage whose module is not installed
+            log.debug("subcommand %s unavailable: %s", name, exc)
     return parser
 
 

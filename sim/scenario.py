@@ -144,7 +144,7 @@ class Scenario:
 _TOP_KEYS = {"name", "description", "seed", "duration_s", "geometry", "own", "intruder", "atmosphere", "rates"}
 
 
-_SECTION_MODULES = ("sim.sensor", "sim.avoidance", "sim.camera", "sim.scene", "sim.sensor_effects", "detector.config", "estimator.config")
+_SECTION_MODULES = ("sim.sensor", "sim.avoidance", "sim.camera", "sim.scene", "sim.sensor_effects", "sim.analytic_sensor", "sim.stages", "detector")
 
 
 def _ensure_sections() -> None:

@@ -1,0 +1,515 @@
+"""Monocular estimation of TTCPA, CPA and direction from one camera (docs/theory.md eqs 1-15).
+
+Pure, vectorised math: no state, no logging in the hot path, numpy only.
+
+Frames (docs/theory.md, sim/frames.py): the camera-style body (``_cb``) frame has
+**X right, Y down, Z forward**, the horizontal plane is Z-X; after egomotion compensation it
+is the trajectory frame. A camera is yawed by ``beta_c_rad`` about Y:
+``Xc = X cos b - Z sin b, Yc = Y, Zc = X sin b + Z cos b``. Image coordinates ``x`` (right)
+and ``y`` (down) are pixels relative to the principal point, ``f_px`` the focal length.
+
+Units: times in seconds, image quantities in pixels, every distance result (CPA, P1, P2) in
+units of the intruder's characteristic horizontal size R (its wingspan), except
+``cpa_v_h`` which is in units of the intruder height H (``cpa_v / k`` with ``k = H / R``).
+
+Per window (arrays over the frames of one sliding window) the chain is:
+
+1. modified image parameters ``S̄x, x̄, S̄y', ȳ`` (:func:`modified_image_parameters`);
+2. the three linear laws ``L1 = (1/S̄x + 1/S̄y')/2``, ``L2 = x̄/S̄x``, ``L3 = ȳ/S̄y'``
+   (:func:`linear_laws`) and their least-squares lines ``L = c + a tau``;
+3. the horizontal closest point P1 (eqs 6-7);
+4. the vertical rule: crossing the own horizontal plane or parallel to it (see
+   :class:`EstimatorConfig`);
+5. for a crossing, the crossing point P2 (eqs 9-10) and the 3D minimum by interpolation
+   (eqs 11-14); for a parallel encounter P1 with ``CPA'_y/y = 2 mean(L3)`` (eq 8).
+
+Two deliberate numerical choices, both algebraically identical to theory.md:
+
+* The lines are fitted against ``tau = t - t_ref`` with ``t_ref`` the last sample time
+  instead of the absolute time t, so ``c`` is the line's value at the estimate time and
+  large absolute clocks do not cost precision; absolute times are ``t_ref + tau``.
+* Eq 12's ``D = (P2 - P1) / (t_C/y - t_C/x)`` is evaluated as the fitted relative velocity
+  (the slopes ``(2 a2, 2 a3, 2 f a1)`` rotated to body axes). P1 and P2 are points of the
+  same fitted line at ``t_C/x`` and ``t_C/y``, so the two are equal; the slope form stays
+  regular when ``t_C/y = t_C/x`` (the only singular case of the difference quotient) and is
+  not ill-conditioned close to it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = [
+    "EstimatorConfig",
+    "LineFit",
+    "CpaEstimate",
+    "CpaEstimateBatch",
+    "ModifiedImageParameters",
+    "modified_image_parameters",
+    "linear_laws",
+    "estimate",
+    "estimate_batch",
+    "wrap_angle_rad",
+]
+
+
+def wrap_angle_rad(angle_rad):
+    """Wrap angles (radians, scalar or array) to (-pi, pi]."""
+    a = np.pi - np.mod(np.pi - np.asarray(angle_rad, dtype=float), 2.0 * np.pi)
+    return a if np.ndim(a) else float(a)
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """Parameters of the estimator (all validated by :meth:`validate`).
+
+    ``window_frames``
+        Frames in the sliding least-squares window (>= 3: the slope test needs residual
+        degrees of freedom). The flight test used 7 frames (about 1 s at 7.5 fps).
+    ``crossing_horizon_s``
+        The vertical rule, part 1: a crossing of the own horizontal plane is accepted only
+        if the crossing time ``t_C/y`` lies within this many seconds of the estimate time
+        (past or future). A slope that is zero up to rounding puts ``t_C/y`` far away.
+    ``crossing_t_stat_min``
+        The vertical rule, part 2: the L3 slope must be statistically significant over the
+        window, ``|a3| / se(a3) >= crossing_t_stat_min`` (Student t of the fitted slope).
+    ``l3_sigma_floor``
+        Lower bound of the L3 residual standard deviation used in ``se(a3)`` (L3 is
+        ``Y / (2 R)``, dimensionless). Keeps the t statistic finite on noise-free input,
+        where the residuals are rounding only; it is far below any real measurement noise
+        (1 px on a 10 px image is about 0.1 / 2 relative).
+    """
+
+    window_frames: int = field(default=7, metadata={"ge": 3, "doc": "frames per least-squares window"})
+    crossing_horizon_s: float = field(default=60.0, metadata={"gt": 0, "doc": "max |t_C/y - t| of an accepted crossing"})
+    crossing_t_stat_min: float = field(default=3.0, metadata={"ge": 0, "doc": "min |a3|/se(a3) of an accepted crossing"})
+    l3_sigma_floor: float = field(default=1e-9, metadata={"ge": 0, "doc": "floor of the L3 residual std in se(a3)"})
+
+    def validate(self) -> None:
+        """Raise ``ValueError('field: reason')`` for the first invalid field."""
+        if isinstance(self.window_frames, bool) or not isinstance(self.window_frames, (int, np.integer)):
+            raise ValueError(f"window_frames: must be an integer, got {self.window_frames!r}")
+        if self.window_frames < 3:
+            raise ValueError(f"window_frames: must be >= 3 (the slope test needs residuals), got {self.window_frames}")
+        for name, lo, strict in (
+            ("crossing_horizon_s", 0.0, True),
+            ("crossing_t_stat_min", 0.0, False),
+            ("l3_sigma_floor", 0.0, False),
+        ):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not math.isfinite(v):
+                raise ValueError(f"{name}: must be a finite number, got {v!r}")
+            if (strict and not v > lo) or (not strict and not v >= lo):
+                raise ValueError(f"{name}: must be {'>' if strict else '>='} {lo}, got {v}")
+
+
+@dataclass(frozen=True)
+class LineFit:
+    """Least-squares lines ``L_i(t) = c_i + a_i (t - t_ref_s)`` of the three laws.
+
+    ``L1`` is in 1/px (``≈ Zc / (2 f R)``), ``L2`` and ``L3`` are dimensionless
+    (``≈ Xc / (2 R)``, ``≈ Y / (2 R)``); slopes ``a_i`` are per second. ``c_i`` is the line's
+    value at ``t_ref_s`` (the estimate time), ``sigma_i`` the residual standard deviation.
+    """
+
+    t_ref_s: float
+    a1: float
+    c1: float
+    a2: float
+    c2: float
+    a3: float
+    c3: float
+    sigma1: float
+    sigma2: float
+    sigma3: float
+
+
+@dataclass(frozen=True)
+class CpaEstimate:
+    """One window's estimate (distances in units of R unless stated, angles wrapped to (-pi, pi]).
+
+    Final (3D-minimum) values:
+      ``t_s`` time of the estimate (the window's last sample); ``ttcpa_s`` time to the 3D
+      closest point from ``t_s`` (negative once it has passed); ``t_cpa_s`` its absolute time;
+      ``cpa_h`` horizontal distance at the closest point (>= 0); ``cpa_v`` signed vertical
+      offset at the closest point, positive when the intruder is *below* (Y down);
+      ``cpa_v_h`` the same in units of the intruder height H (``cpa_v / k``; NaN when no
+      size ratio was given); ``beta_cpa_rad`` direction of the closest point in the
+      horizontal plane from +Z (forward) towards +X (right).
+    Vertical situation:
+      ``crossing`` True when the vertical rule accepted a crossing of the own horizontal
+      plane (P2 and the interpolation were used), False for a parallel encounter (P1 is the
+      3D minimum); ``tc_y_s`` the absolute crossing time ``-c3/a3`` (reported even when not
+      accepted; inf/NaN when a3 = 0); ``a3_t_stat`` the slope's t statistic.
+    Horizontal closest point P1 (eqs 6-8):
+      ``tc_x_s`` absolute time, ``ttcpa_x_s = tc_x_s - t_s``, ``cpa_h_x = |CPA_x/x|``,
+      ``beta_cpa_x_rad``, ``cpa_v_x`` vertical offset at P1 (``2 (c3 + a3 t_C/x)`` for a
+      crossing, ``2 mean(L3)`` for a parallel encounter).
+    Crossing point P2 (eqs 9-10), NaN unless ``crossing``:
+      ``cpa_h_y = CPA_x/y`` and ``beta_cpa_y_rad``.
+    ``p1_cb``, ``p2_cb``, ``pm_cb``: the points P1, P2 and the 3D minimum P_M as
+    (X, Y, Z) in the camera-style body frame, units of R.
+    ``fit``: the line fits. ``valid``: False when the horizontal geometry is degenerate (no
+    relative motion in the image: a1 = a2 = 0) and every result is NaN.
+    """
+
+    t_s: float
+    ttcpa_s: float
+    t_cpa_s: float
+    cpa_h: float
+    cpa_v: float
+    cpa_v_h: float
+    beta_cpa_rad: float
+    crossing: bool
+    tc_x_s: float
+    ttcpa_x_s: float
+    cpa_h_x: float
+    beta_cpa_x_rad: float
+    cpa_v_x: float
+    tc_y_s: float
+    cpa_h_y: float
+    beta_cpa_y_rad: float
+    a3_t_stat: float
+    p1_cb: tuple[float, float, float]
+    p2_cb: tuple[float, float, float]
+    pm_cb: tuple[float, float, float]
+    fit: LineFit
+    valid: bool
+
+
+_SCALAR_FIELDS = (
+    "t_s", "ttcpa_s", "t_cpa_s", "cpa_h", "cpa_v", "cpa_v_h", "beta_cpa_rad", "tc_x_s", "ttcpa_x_s",
+    "cpa_h_x", "beta_cpa_x_rad", "cpa_v_x", "tc_y_s", "cpa_h_y", "beta_cpa_y_rad", "a3_t_stat",
+)
+_FIT_FIELDS = ("a1", "c1", "a2", "c2", "a3", "c3", "sigma1", "sigma2", "sigma3")
+
+
+@dataclass(frozen=True)
+class CpaEstimateBatch:
+    """Many windows' estimates as arrays of shape (n_windows,) (``p*_cb``: (n_windows, 3)).
+
+    Field meanings as in :class:`CpaEstimate`; the fit coefficients are flattened into
+    ``a1 .. sigma3``. ``item(i)`` gives one :class:`CpaEstimate`.
+    """
+
+    t_s: np.ndarray
+    ttcpa_s: np.ndarray
+    t_cpa_s: np.ndarray
+    cpa_h: np.ndarray
+    cpa_v: np.ndarray
+    cpa_v_h: np.ndarray
+    beta_cpa_rad: np.ndarray
+    crossing: np.ndarray
+    tc_x_s: np.ndarray
+    ttcpa_x_s: np.ndarray
+    cpa_h_x: np.ndarray
+    beta_cpa_x_rad: np.ndarray
+    cpa_v_x: np.ndarray
+    tc_y_s: np.ndarray
+    cpa_h_y: np.ndarray
+    beta_cpa_y_rad: np.ndarray
+    a3_t_stat: np.ndarray
+    p1_cb: np.ndarray
+    p2_cb: np.ndarray
+    pm_cb: np.ndarray
+    a1: np.ndarray
+    c1: np.ndarray
+    a2: np.ndarray
+    c2: np.ndarray
+    a3: np.ndarray
+    c3: np.ndarray
+    sigma1: np.ndarray
+    sigma2: np.ndarray
+    sigma3: np.ndarray
+    valid: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.t_s.shape[0])
+
+    def item(self, i: int) -> CpaEstimate:
+        """The i-th window's estimate as a :class:`CpaEstimate` of Python floats."""
+        fit = LineFit(t_ref_s=float(self.t_s[i]), **{k: float(getattr(self, k)[i]) for k in _FIT_FIELDS})
+        return CpaEstimate(
+            **{k: float(getattr(self, k)[i]) for k in _SCALAR_FIELDS},
+            crossing=bool(self.crossing[i]),
+            p1_cb=tuple(float(v) for v in self.p1_cb[i]),
+            p2_cb=tuple(float(v) for v in self.p2_cb[i]),
+            pm_cb=tuple(float(v) for v in self.pm_cb[i]),
+            fit=fit,
+            valid=bool(self.valid[i]),
+        )
+
+
+@dataclass(frozen=True)
+class ModifiedImageParameters:
+    """``S̄x, x̄, S̄y', ȳ`` (pixels) of docs/theory.md, arrays shaped like the inputs."""
+
+    sx_bar_px: np.ndarray
+    x_bar_px: np.ndarray
+    sy_bar_px: np.ndarray
+    y_bar_px: np.ndarray
+
+
+def modified_image_parameters(x_px, y_px, sx_px, sy_px, f_px) -> ModifiedImageParameters:
+    """Modified image size and position (theory.md, 'Image parameters per frame').
+
+    ``sy_px`` is the *extended* vertical size S_y' (the vertical size of a disc of diameter
+    R). The cosine factors and the ``1 - S̄²/(16 f²)`` correction remove the first-order
+    projection effects of a finite-size object off the optical axis.
+    """
+    x = np.asarray(x_px, dtype=float)
+    y = np.asarray(y_px, dtype=float)
+    sx = np.asarray(sx_px, dtype=float)
+    sy = np.asarray(sy_px, dtype=float)
+    f = np.asarray(f_px, dtype=float)
+    # cos(atan(u)) = 1/sqrt(1+u^2): avoids two transcendental calls per edge.
+    u1, u2 = (x - 0.5 * sx) / f, (x + 0.5 * sx) / f
+    sx_bar = sx * (1.0 / np.sqrt(1.0 + u1 * u1) + 1.0 / np.sqrt(1.0 + u2 * u2))
+    v1, v2 = (y - 0.5 * sy) / f, (y + 0.5 * sy) / f
+    sy_bar = sy * (1.0 / np.sqrt(1.0 + v1 * v1) + 1.0 / np.sqrt(1.0 + v2 * v2))
+    inv16f2 = 1.0 / (16.0 * f * f)
+    x_bar = x * (1.0 - sx_bar * sx_bar * inv16f2)
+    y_bar = y * (1.0 - sy_bar * sy_bar * inv16f2)
+    return ModifiedImageParameters(sx_bar, x_bar, sy_bar, y_bar)
+
+
+def linear_laws(x_px, y_px, sx_px, sy_px, f_px) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The three laws of eqs 3-5 per frame: ``L1`` (1/px), ``L2``, ``L3`` (dimensionless).
+
+    ``L1 = (1/S̄x + 1/S̄y')/2 ≈ Zc/(2 f R)``, ``L2 = x̄/S̄x ≈ Xc/(2 R)``,
+    ``L3 = ȳ/S̄y' ≈ Y/(2 R)``; each is linear in time for straight-line relative motion.
+    """
+    m = modified_image_parameters(x_px, y_px, sx_px, sy_px, f_px)
+    l1 = 0.5 * (1.0 / m.sx_bar_px + 1.0 / m.sy_bar_px)
+    return l1, m.x_bar_px / m.sx_bar_px, m.y_bar_px / m.sy_bar_px
+
+
+def _as_windows(name: str, a, shape: tuple[int, int] | None) -> np.ndarray:
+    arr = np.asarray(a, dtype=float)
+    if arr.ndim != 2:
+        raise ValueError(f"{name}: expected shape (n_windows, window), got {arr.shape}")
+    if shape is not None and arr.shape != shape:
+        raise ValueError(f"{name}: shape {arr.shape} differs from t_s's {shape}")
+    return arr
+
+
+def _per_window(name: str, a, n: int) -> np.ndarray:
+    arr = np.asarray(a, dtype=float)
+    if arr.ndim == 0:
+        return np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise ValueError(f"{name}: expected a scalar or shape ({n},), got {arr.shape}")
+    return arr
+
+
+def estimate_batch(
+    t_s,
+    x_px,
+    y_px,
+    sx_px,
+    sy_px,
+    beta_c_rad,
+    f_px,
+    config: EstimatorConfig | None = None,
+    size_ratio=None,
+) -> CpaEstimateBatch:
+    """Estimate many windows at once.
+
+    ``t_s`` (s), ``x_px``, ``y_px``, ``sx_px``, ``sy_px`` (px; ``sy_px`` is the extended
+    vertical size S_y') have shape (n_windows, window); each row is one window in time
+    order (strictly increasing times). ``beta_c_rad`` (camera yaw), ``f_px`` (focal length)
+    and ``size_ratio`` (k = H/R, for ``cpa_v_h``; None gives NaN) are scalars or arrays of
+    shape (n_windows,). The window length is the arrays' second dimension (>= 3);
+    ``config`` supplies the vertical rule. Invalid inputs (non-positive sizes, non-finite
+    values, non-increasing times) are not checked here, for speed: they give NaN or
+    meaningless rows (use :func:`estimate` for a checked single window).
+    """
+    cfg = config if config is not None else EstimatorConfig()
+    cfg.validate()
+    t = _as_windows("t_s", t_s, None)
+    n, w = t.shape
+    if w < 3:
+        raise ValueError(f"t_s: a window needs >= 3 frames, got {w}")
+    x = _as_windows("x_px", x_px, t.shape)
+    y = _as_windows("y_px", y_px, t.shape)
+    sx = _as_windows("sx_px", sx_px, t.shape)
+    sy = _as_windows("sy_px", sy_px, t.shape)
+    beta_c = _per_window("beta_c_rad", beta_c_rad, n)
+    f = _per_window("f_px", f_px, n)
+    k = _per_window("size_ratio", np.nan if size_ratio is None else size_ratio, n)
+
+    l1, l2, l3 = linear_laws(x, y, sx, sy, f[:, None])
+
+    # Least squares against tau = t - t_ref (t_ref = last sample): c is the value at t_ref.
+    t_ref = t[:, -1]
+    tau = t - t_ref[:, None]
+    tau_mean = tau.mean(axis=1)
+    dtau = tau - tau_mean[:, None]
+    sxx = np.einsum("ij,ij->i", dtau, dtau)
+    inv_sxx = 1.0 / sxx
+    dof = w - 2
+
+    def fit(law):
+        mean = law.mean(axis=1)
+        dev = law - mean[:, None]
+        a = np.einsum("ij,ij->i", dtau, dev) * inv_sxx
+        c = mean - a * tau_mean
+        resid = dev - a[:, None] * dtau
+        sigma = np.sqrt(np.einsum("ij,ij->i", resid, resid) / dof)
+        return a, c, sigma, mean
+
+    a1, c1, sigma1, _ = fit(l1)
+    a2, c2, sigma2, _ = fit(l2)
+    a3, c3, sigma3, l3_mean = fit(l3)
+
+    sb, cb = np.sin(beta_c), np.cos(beta_c)
+    inv_f = 1.0 / f
+
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # P1, eqs 6-7: the camera-angle perturbation that minimises the horizontal CPA ...
+        dbeta_x = np.arctan2(-a2 * cb * inv_f - a1 * sb, -a2 * sb * inv_f + a1 * cb)
+        beta_p = beta_c + dbeta_x
+        m11, m12 = np.sin(beta_p) * inv_f, -a1
+        m21, m22 = np.cos(beta_p), -a2
+        det = m11 * m22 - m12 * m21
+        # ... then [[sin b'/f, -a1], [cos b', -a2]] [CPA_x/x / 2, t_C/x] = [c1, c2] by Cramer.
+        half_cpa_xx = (c1 * m22 - m12 * c2) / det
+        tc_x = (m11 * c2 - m21 * c1) / det
+        cpa_xx = 2.0 * half_cpa_xx
+        beta_x = wrap_angle_rad(-dbeta_x + np.sign(cpa_xx) * (0.5 * np.pi))
+        cpa_h_x = np.abs(cpa_xx)
+        valid = np.isfinite(tc_x) & (det != 0.0)
+
+        # Vertical rule: crossing iff the slope is significant AND t_C/y is within the horizon.
+        tc_y = -c3 / a3
+        se_a3 = np.maximum(sigma3, cfg.l3_sigma_floor) * np.sqrt(inv_sxx)
+        t_stat = np.abs(a3) / se_a3
+        crossing = (
+            np.isfinite(tc_y)
+            & (np.abs(tc_y) <= cfg.crossing_horizon_s)
+            & (t_stat >= cfg.crossing_t_stat_min)
+            & valid
+        )
+
+        # P2, eqs 9-10: horizontal position where the intruder crosses Y = 0.
+        b1 = a1 * tc_y + c1
+        b2 = a2 * tc_y + c2
+        beta_py = np.arctan2(f * b1, b2)
+        cpa_xy = 2.0 * np.hypot(f * b1, b2)
+        beta_y = wrap_angle_rad(-(beta_py - beta_c) + 0.5 * np.pi)
+
+    with np.errstate(invalid="ignore"):
+        cpa_v_x = np.where(crossing, 2.0 * (c3 + a3 * tc_x), 2.0 * l3_mean)
+    sbx, cbx = np.sin(beta_x), np.cos(beta_x)
+    p1 = np.stack([sbx * cpa_h_x, cpa_v_x, cbx * cpa_h_x], axis=1)
+    p2 = np.stack([np.sin(beta_y) * cpa_xy, np.zeros(n), np.cos(beta_y) * cpa_xy], axis=1)
+
+    # Eqs 11-14 with D = fitted relative velocity (= (P2 - P1)/(t_C/y - t_C/x), see module doc):
+    # camera-frame rates (dXc, dY, dZc)/R = (2 a2, 2 a3, 2 f a1), rotated to body axes.
+    dxc, dzc = 2.0 * a2, 2.0 * f * a1
+    d = np.stack([dxc * cb + dzc * sb, 2.0 * a3, -dxc * sb + dzc * cb], axis=1)
+    dd = np.einsum("ij,ij->i", d, d)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_m = np.where(dd > 0.0, -np.einsum("ij,ij->i", p1, d) / dd, 0.0)
+        pm = p1 + t_m[:, None] * d
+
+    # Parallel encounter (eq 8): P1 itself is the 3D minimum.
+    t_m = np.where(crossing, t_m, 0.0)
+    pm = np.where(crossing[:, None], pm, p1)
+    nan = np.full(n, np.nan)
+    p2 = np.where(crossing[:, None], p2, np.nan)
+
+    # A degenerate horizontal geometry (no image motion) invalidates every result.
+    bad = ~valid
+    if np.any(bad):
+        tc_x, t_m, cpa_h_x, beta_x, cpa_v_x = (np.where(bad, np.nan, a) for a in (tc_x, t_m, cpa_h_x, beta_x, cpa_v_x))
+        p1, p2, pm = (np.where(bad[:, None], np.nan, a) for a in (p1, p2, pm))
+
+    ttcpa = tc_x + t_m
+    cpa_v = pm[:, 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cpa_v_h = cpa_v / k
+
+    return CpaEstimateBatch(
+        t_s=t_ref,
+        ttcpa_s=ttcpa,
+        t_cpa_s=t_ref + ttcpa,
+        cpa_h=np.hypot(pm[:, 0], pm[:, 2]),
+        cpa_v=cpa_v,
+        cpa_v_h=cpa_v_h,
+        beta_cpa_rad=np.where(crossing, np.arctan2(pm[:, 0], pm[:, 2]), beta_x),
+        crossing=crossing,
+        tc_x_s=t_ref + tc_x,
+        ttcpa_x_s=tc_x,
+        cpa_h_x=cpa_h_x,
+        beta_cpa_x_rad=beta_x,
+        cpa_v_x=cpa_v_x,
+        tc_y_s=t_ref + tc_y,
+        cpa_h_y=np.where(crossing, cpa_xy, nan),
+        beta_cpa_y_rad=np.where(crossing, beta_y, nan),
+        a3_t_stat=t_stat,
+        p1_cb=p1,
+        p2_cb=p2,
+        pm_cb=pm,
+        a1=a1, c1=c1, a2=a2, c2=c2, a3=a3, c3=c3,
+        sigma1=sigma1, sigma2=sigma2, sigma3=sigma3,
+        valid=valid,
+    )
+
+
+def estimate(
+    t_s,
+    x_px,
+    y_px,
+    sx_px,
+    sy_px,
+    beta_c_rad: float,
+    f_px: float,
+    config: EstimatorConfig | None = None,
+    size_ratio: float | None = None,
+) -> CpaEstimate:
+    """Estimate TTCPA, CPA and direction from one window of one camera's measurements.
+
+    ``t_s`` (s, strictly increasing), ``x_px``, ``y_px`` (centroid relative to the principal
+    point, px), ``sx_px`` (horizontal size, px), ``sy_px`` (the *extended* vertical size
+    S_y', px; see :mod:`estimator.sizeratio`) are 1-D arrays over the window (>= 3 frames,
+    normally ``config.window_frames``). ``beta_c_rad`` is the camera's yaw, ``f_px`` its
+    focal length; ``size_ratio`` is k = H/R for ``cpa_v_h`` (None gives NaN). Returns a
+    :class:`CpaEstimate` whose ``t_s`` is the last sample time. Raises ValueError naming the
+    argument for malformed input.
+    """
+    cfg = config if config is not None else EstimatorConfig()
+    arrays = {}
+    for name, a in (("t_s", t_s), ("x_px", x_px), ("y_px", y_px), ("sx_px", sx_px), ("sy_px", sy_px)):
+        arr = np.asarray(a, dtype=float)
+        if arr.ndim != 1:
+            raise ValueError(f"{name}: expected a 1-D array over the window, got shape {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"{name}: contains non-finite values")
+        arrays[name] = arr
+    w = arrays["t_s"].shape[0]
+    for name, arr in arrays.items():
+        if arr.shape[0] != w:
+            raise ValueError(f"{name}: length {arr.shape[0]} differs from t_s's {w}")
+    if w < 3:
+        raise ValueError(f"t_s: a window needs >= 3 frames, got {w}")
+    if np.any(np.diff(arrays["t_s"]) <= 0):
+        raise ValueError("t_s: times must be strictly increasing")
+    for name in ("sx_px", "sy_px"):
+        if np.any(arrays[name] <= 0):
+            raise ValueError(f"{name}: sizes must be > 0")
+    if not (math.isfinite(f_px) and f_px > 0):
+        raise ValueError(f"f_px: must be finite and > 0, got {f_px!r}")
+    if not math.isfinite(beta_c_rad):
+        raise ValueError(f"beta_c_rad: must be finite, got {beta_c_rad!r}")
+    if size_ratio is not None and not (math.isfinite(size_ratio) and size_ratio > 0):
+        raise ValueError(f"size_ratio: must be finite and > 0, got {size_ratio!r}")
+    batch = estimate_batch(
+        *(arrays[k][None, :] for k in ("t_s", "x_px", "y_px", "sx_px", "sy_px")),
+        beta_c_rad, f_px, cfg, size_ratio,
+    )
+    return batch.item(0)
+

@@ -1,0 +1,160 @@
+"""The analytic camera sensor: the fast rung of the fidelity ladder.
+
+Behind the same contract as the rendered sensor (per camera, a tuple of
+:class:`detector.base.Detection`), it skips pixels altogether:
+
+1. the exact projection of the intruder's mesh (sim/camera.py ``silhouette_box``), posed
+   from its JSBSim attitude, into each camera;
+2. pixel quantisation: a pixel belongs to the silhouette when its centre is inside the box,
+   so edges snap to pixel centres and sizes are whole pixels;
+3. a detection-probability model against apparent size and contrast: a logistic in the
+   box's larger side, whose midpoint scales inversely with contrast
+   (``p = p_max / (1 + exp(-(S - S50 * c_ref / c) / scale))``);
+4. centroid and size noise and bias: the rendered detector's blobs are biased (for example
+   wider than the target), modelled as ``S_meas = gain * S + bias + N(0, sigma)``.
+
+The parameters live in :class:`AnalyticSensorModel` (scenario section ``[analytic_sensor]``
+or a model file written by ``encsim calibrate``, which fits them from rendered runs).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from dataclasses import dataclass, fields, replace
+from pathlib import Path
+
+import numpy as np
+
+from .config import ConfigError, build, spec
+from .scenario import register_section
+
+__all__ = ["AnalyticSensorModel", "AnalyticSensor", "quantise_box", "detection_probability"]
+
+
+@dataclass(frozen=True)
+class AnalyticSensorModel:
+    """``[analytic_sensor]`` section: detection probability, noise and bias.
+
+    The defaults are the fit of ``encsim calibrate`` on rendered ``paper_close`` runs
+    (docs/analytic_sensor.md); ``model_file`` loads a fitted model instead (its values
+    replace the defaults, keys given here replace the file's).
+    """
+
+    model_file: str | None = spec(None, doc="TOML or JSON written by `encsim calibrate`")
+    p50_size_px: float = spec(4.0, gt=0.0, le=100.0, doc="larger box side with 50% detection probability at the reference contrast")
+    p_scale_px: float = spec(0.8, gt=0.0, le=50.0, doc="logistic width of the detection probability")
+    p_max: float = spec(0.99, gt=0.0, le=1.0)
+    contrast_ref: float = spec(60.0, gt=0.0, le=255.0, doc="contrast (grey levels) at which p50_size_px holds")
+    contrast: float = spec(60.0, gt=0.0, le=255.0, doc="intruder contrast against the sky (grey levels)")
+    centroid_sigma_px: float = spec(0.35, ge=0.0, le=20.0)
+    size_sigma_px: float = spec(0.5, ge=0.0, le=20.0)
+    size_gain_x: float = spec(1.0, gt=0.0, le=5.0)
+    size_gain_y: float = spec(1.0, gt=0.0, le=5.0)
+    size_bias_x_px: float = spec(0.0, ge=-20.0, le=20.0)
+    size_bias_y_px: float = spec(0.0, ge=-20.0, le=20.0)
+    min_size_px: float = spec(1.0, ge=0.0, le=20.0, doc="no blob smaller than this survives the pipeline")
+
+    def resolved(self, source: str = "") -> "AnalyticSensorModel":
+        """This model with its ``model_file`` values applied under the explicit ones."""
+        if not self.model_file:
+            return self
+        path = Path(self.model_file)
+        try:
+            text = path.read_bytes()
+            data = json.loads(text) if path.suffix == ".json" else tomllib.loads(text.decode())
+        except (OSError, ValueError) as exc:
+            raise ConfigError(source, "analytic_sensor.model_file", f"cannot read {path}: {exc}") from None
+        data = data.get("analytic_sensor", data)
+        data = {k: v for k, v in data.items() if k in {f.name for f in fields(self)} and k != "model_file"}
+        base = build(AnalyticSensorModel, data, source=str(path), section="analytic_sensor")
+        defaults = AnalyticSensorModel()
+        explicit = {f.name: getattr(self, f.name) for f in fields(self) if getattr(self, f.name) != getattr(defaults, f.name)}
+        explicit.pop("model_file", None)
+        return replace(base, **explicit)
+
+
+register_section("analytic_sensor", AnalyticSensorModel)
+
+
+def quantise_box(x_min: float, x_max: float, y_min: float, y_max: float) -> tuple[float, float, float, float] | None:
+    """Box of the pixels whose centres lie inside a continuous box (relative image
+    coordinates whose pixel centres are at ``k - c``; here taken on the integer grid of the
+    image-centre convention, i.e. centres at half-integers for even sizes).
+
+    Returns (x, y, sx, sy) of the covered pixels' box (edges at pixel borders) or None when
+    no pixel centre is covered.
+    """
+    # The default principal point is the image centre ((W-1)/2), so relative pixel centres
+    # lie on a half-integer grid for even W: centre_k = k + 0.5.
+    i0 = math.ceil(x_min - 0.5)
+    i1 = math.floor(x_max - 0.5)
+    j0 = math.ceil(y_min - 0.5)
+    j1 = math.floor(y_max - 0.5)
+    if i1 < i0 or j1 < j0:
+        return None
+    sx = float(i1 - i0 + 1)
+    sy = float(j1 - j0 + 1)
+    return (i0 + 0.5 + (sx - 1) / 2.0, j0 + 0.5 + (sy - 1) / 2.0, sx, sy)
+
+
+def detection_probability(size_px, contrast, model: AnalyticSensorModel):
+    """Probability that a blob of this (larger-side) size and contrast is detected."""
+    s50 = model.p50_size_px * model.contrast_ref / max(float(contrast), 1e-6)
+    z = (np.asarray(size_px, float) - s50) / model.p_scale_px
+    return model.p_max / (1.0 + np.exp(-z))
+
+
+class AnalyticSensor:
+    """Per-frame detections from the exact projection, quantisation and the noise model."""
+
+    def __init__(self, rig, intruder_vertices_body_m: np.ndarray, model: AnalyticSensorModel):
+        self.rig = rig
+        self.vertices = np.asarray(intruder_vertices_body_m, float)
+        self.model = model
+
+    def observe(self, t_s: float, own, intruder, rng: np.random.Generator, cameras=None) -> dict:
+        """``{camera: FrameDetections}`` for one capture instant."""
+        from detector.base import Detection, FrameDetections
+
+        from .camera import silhouette_box
+
+        m = self.model
+        out = {}
+        for name, cam in self.rig.cameras.items():
+            if cameras is not None and name not in cameras:
+                continue
+            box = silhouette_box(own, intruder, self.vertices, cam)
+            # Draw every random number every frame so streams do not shift with visibility.
+            u_det, n_xy, n_s = rng.random(), rng.standard_normal(2), rng.standard_normal(2)
+            dets = []
+            if box.in_front and box.in_image:
+                half_w, half_h = cam.width_px / 2.0, cam.height_px / 2.0
+                q = quantise_box(max(box.x_min_px, -half_w), min(box.x_max_px, half_w), max(box.y_min_px, -half_h), min(box.y_max_px, half_h))
+                if q is not None:
+                    qx, qy, qsx, qsy = q
+                    p = float(detection_probability(max(qsx, qsy), m.contrast, m))
+                    if u_det < p:
+                        sx = m.size_gain_x * qsx + m.size_bias_x_px + m.size_sigma_px * n_s[0]
+                        sy = m.size_gain_y * qsy + m.size_bias_y_px + m.size_sigma_px * n_s[1]
+                        if sx >= m.min_size_px and sy >= m.min_size_px:
+                            x = qx + m.centroid_sigma_px * n_xy[0]
+                            y = qy + m.centroid_sigma_px * n_xy[1]
+                            dets.append(
+                                Detection(
+                                    t_s=t_s,
+                                    camera=name,
+                                    x_px=float(x),
+                                    y_px=float(y),
+                                    sx_px=float(sx),
+                                    sy_px=float(sy),
+                                    area_px=int(round(qsx * qsy * 0.35)),
+                                    contrast=float(m.contrast),
+                                    neighbourhood_var=0.0,
+                                    centroid_x_px=float(x),
+                                    centroid_y_px=float(y),
+                                )
+                            )
+            out[name] = FrameDetections(t_s=t_s, camera=name, detections=tuple(dets), rejected=(), horizon=None)
+        return out

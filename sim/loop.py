@@ -1,0 +1,502 @@
+"""The closed loop of one encounter on an integer tick clock.
+
+Every FDM tick (``t = tick / fdm_hz``) both JSBSim aircraft advance; every control tick the
+autopilots act; every camera tick (optionally jittered by whole ticks) the sensor looks:
+
+    states -> camera poses -> sensor (render + detect, or analytic) -> track
+           -> egomotion compensation -> estimator (per camera) -> decision -> avoidance
+
+A decision takes effect ``latency_s`` after the frame it was computed from. Ground truth
+(sim/truth.py) is logged beside every frame. The loop only does bookkeeping; each stage is
+a pure function or a small object from its own package (detector/, estimator/, sim/).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .scenario import Scenario, plan_encounter
+from .state import AircraftState
+from .truth import instantaneous_truth, trajectory_cpa
+
+__all__ = ["EncounterContext", "EncounterResult", "run_encounter", "render_scenario_frame_cli", "FRAME_COLUMNS"]
+
+log = logging.getLogger(__name__)
+
+#: Columns of the per-frame log (one row per camera per camera tick).
+FRAME_COLUMNS = [
+    "t_s", "camera", "detected", "n_detections", "tracked",
+    "meas_x_px", "meas_y_px", "meas_sx_px", "meas_sy_px",
+    "comp_x_px", "comp_y_px", "comp_sx_px", "comp_sy_px",
+    "ttcpa_est_s", "cpa_h_est", "cpa_v_est", "cpa_v_h_est", "beta_cpa_est_rad", "k_est", "crossing",
+    "ttcpa_true_s", "cpa_h_true", "cpa_v_true", "cpa_v_h_true", "beta_cpa_true_rad", "k_true", "range_m",
+    "true_visible", "true_x_px", "true_y_px", "true_sx_px", "true_sy_px",
+    "decision_state", "avoid_phase", "own_phi_rad", "own_theta_rad", "own_psi_rad", "bank_cmd_rad",
+]
+
+
+@dataclass
+class EncounterContext:
+    """Per-process resources reused across encounters (the EGL renderer is costly to make and
+    must never be deleted: pyrender's EGL teardown breaks the process's other renderers)."""
+
+    renderer: Any = None
+
+    def get_renderer(self, scenario: Scenario):
+        from .render_env import apply_render_env
+
+        apply_render_env()
+        from .camera import CameraRig
+        from .render import Renderer
+
+        rig = scenario.section("camera") if "camera" in scenario.sections else CameraRig()
+        scene = scenario.section("scene")
+        effects = scenario.section("sensor_effects")
+        if self.renderer is None:
+            self.renderer = Renderer(rig=rig, scene=scene, effects=effects, intruder_aircraft=scenario.intruder.aircraft)
+        else:
+            r = self.renderer
+            if r.rig != rig:
+                r.rig = rig
+                r.cameras = rig.cameras
+            if r.scene_cfg != scene:
+                r.set_scene(scene)
+            r.effects = effects
+            if r.intruder_aircraft != scenario.intruder.aircraft:
+                r.set_intruder(scenario.intruder.aircraft)
+        return self.renderer
+
+
+@dataclass
+class EncounterResult:
+    """Everything one encounter produced."""
+
+    summary: dict
+    trajectories: Any  # pyarrow.Table, one row per logged tick per aircraft
+    frames: Any  # pyarrow.Table (FRAME_COLUMNS) or None without a sensor
+    frame_images: list | None = None
+
+
+def _streams(seed: int) -> dict[str, np.random.SeedSequence]:
+    """Independent random streams of one encounter, all from its seed."""
+    names = ("flight", "sensor", "jitter", "scene")
+    return dict(zip(names, np.random.SeedSequence(seed).spawn(len(names))))
+
+
+def run_encounter(
+    scenario: Scenario,
+    *,
+    seed: int | None = None,
+    sensor: str | None = None,
+    avoid: bool = True,
+    progress=None,
+    video_path: Path | None = None,
+    context: EncounterContext | None = None,
+    keep_images: bool = False,
+) -> EncounterResult:
+    """Fly one encounter closed loop and return its logs and summary.
+
+    ``sensor`` overrides the scenario's ``[sensor] kind``; ``avoid=False`` runs open loop
+    (decisions are logged, no manoeuvre). ``progress`` is an object with ``update(dt_s)``.
+    """
+    import pyarrow as pa
+
+    from .avoidance import AvoidanceState, step_avoidance
+
+    wall0 = time.perf_counter()
+    seed = scenario.seed if seed is None else int(seed)
+    sensor_cfg = scenario.section("sensor")
+    kind = sensor or sensor_cfg.kind
+    avoid_cfg = scenario.section("avoidance")
+    if not avoid:
+        avoid_cfg = replace(avoid_cfg, enabled=False)
+    plan = plan_encounter(scenario)
+    streams = _streams(seed)
+    flight = _FlightLog(scenario, plan, streams["flight"])
+    rates = scenario.rates
+    n_ticks = int(round(scenario.duration_s * rates.fdm_hz))
+    cam_period = rates.ticks(rates.camera_hz)
+    ctl_period = rates.ticks(rates.control_hz)
+    dt = 1.0 / rates.fdm_hz
+    span_m, height_m = _intruder_dims(scenario)
+    bank_limit = math.radians(scenario.own.bank_limit_deg if scenario.own.bank_limit_deg is not None else flight.own_bank_limit_deg)
+
+    pipeline = None
+    if kind != "none":
+        pipeline = _Perception(scenario, kind, context or EncounterContext(), streams, span_m, height_m, plan.own_course_rad)
+    jitter_rng = np.random.default_rng(streams["jitter"])
+    next_capture = 0
+    pending: list[tuple[float, Any]] = []  # (effective time, decision)
+    decision = None
+    decision_info = None
+    avoid_state = AvoidanceState()
+    avoid_start = None
+    bank_cmd = float("nan")
+    frames_rows: list[dict] = []
+    video = _open_video(video_path, pipeline) if video_path else None
+    status = "ok"
+    terminated = "duration"
+    last_progress_t = 0.0
+    try:
+        for tick in range(n_ticks + 1):
+            t = tick * dt
+            if tick % ctl_period == 0:
+                # Decisions whose processing latency has elapsed take effect now.
+                while pending and pending[0][0] <= t + 1e-9:
+                    _, d = pending.pop(0)
+                    if decision is None:
+                        decision = d
+                own = flight.own_state()
+                below = None
+                if decision is not None:
+                    below = (decision.cpa_v_est or 0.0) > 0  # Y down: positive = intruder below
+                prev_phase = avoid_state.phase
+                avoid_state, cmd = step_avoidance(avoid_state, t, avoid_cfg, bank_limit, decision, below)
+                if avoid_state.phase == "manoeuvre" and prev_phase == "idle":
+                    avoid_start = t
+                flight.apply_avoidance(cmd)
+                bank_cmd = cmd.bank_rad if cmd.mode == "bank" else float("nan")
+            if pipeline is not None and tick == next_capture:
+                own, intr = flight.own_state(), flight.intruder_state()
+                rows, new_decision, images = pipeline.process(t, own, intr, decision_info is not None, avoid_state.phase, bank_cmd)
+                frames_rows.extend(rows)
+                if video is not None:
+                    video.write(images, rows, own)
+                if new_decision is not None and decision_info is None:
+                    truth = instantaneous_truth(t, own.pos_ned_m, own.vel_ned_mps, intr.pos_ned_m, intr.vel_ned_mps, plan.own_course_rad, span_m, height_m)
+                    decision_info = _decision_dict(new_decision, t, truth)
+                    pending.append((t + sensor_cfg.latency_s, new_decision))
+                jit = int(jitter_rng.integers(-sensor_cfg.jitter_ticks, sensor_cfg.jitter_ticks + 1)) if sensor_cfg.jitter_ticks else 0
+                next_capture = (tick // cam_period + 1) * cam_period + jit
+                next_capture = max(next_capture, tick + 1)
+            reason = flight.diverged_reason() if tick % 12 == 0 else None
+            if reason is not None:
+                status = f"diverged: {reason}"
+                terminated = reason
+                break
+            flight.record()
+            if tick < n_ticks:
+                flight.step()
+            if progress is not None and (t - last_progress_t >= 0.5 or tick == n_ticks):
+                progress.update(round(t - last_progress_t, 6))
+                last_progress_t = t
+    finally:
+        if video is not None:
+            video.close()
+
+    traj = flight.trajectories()
+    cpa = trajectory_cpa(traj["t_s"], traj["own_pos_ned_m"], traj["intruder_pos_ned_m"])
+    rel = traj["intruder_pos_ned_m"] - traj["own_pos_ned_m"]
+    wall = time.perf_counter() - wall0
+    sim_s = float(traj["t_s"][-1]) if len(traj["t_s"]) else 0.0
+    summary = {
+        "scenario": scenario.name,
+        "seed": seed,
+        "sensor": kind,
+        "avoid": bool(avoid),
+        "status": status,
+        "terminated": terminated,
+        "truncated": terminated == "duration" and cpa.t_s >= sim_s - 1e-6,
+        "duration_s": sim_s,
+        "min_separation_m": float(np.min(np.linalg.norm(rel, axis=1))),
+        "true_cpa": cpa.as_dict(),
+        "first_detection": pipeline.first_detection() if pipeline is not None else None,
+        "decision": decision_info,
+        "avoidance_start_t_s": avoid_start,
+        "wall_s": wall,
+        "realtime_factor": sim_s / wall if wall > 0 else None,
+    }
+    if pipeline is not None:
+        summary["timing_s"] = {k: round(v, 4) for k, v in pipeline.timing.items()}
+    frames = None
+    if pipeline is not None:
+        frames = pa.table({c: [r.get(c) for r in frames_rows] for c in FRAME_COLUMNS}) if frames_rows else pa.table({c: pa.array([], pa.float64()) for c in FRAME_COLUMNS})
+    return EncounterResult(summary=summary, trajectories=flight.trajectory_table(), frames=frames)
+
+
+class _FlightLog:
+    """The two-aircraft flight (sim/flight.py) with the loop's recording and the avoidance
+    commands applied to the own autopilot."""
+
+    def __init__(self, scenario: Scenario, plan, seed_seq):
+        from .flight import Flight
+
+        self.flight = Flight(scenario, seed_seq, plan)
+        self.own_bank_limit_deg = self.flight.own.limits.bank_limit_deg
+        self._track = self.flight.own_autopilot.track
+        self._offset = 0.0
+        self._rows: list[list[float]] = []
+        self._t: list[float] = []
+        self._mode: list[int] = []
+
+    def own_state(self) -> AircraftState:
+        return self.flight.own.state()
+
+    def intruder_state(self) -> AircraftState:
+        return self.flight.intruder.state()
+
+    def apply_avoidance(self, cmd) -> None:
+        ap = self.flight.own_autopilot
+        if cmd.mode == "bank":
+            ap.command_bank(cmd.bank_rad)
+            return
+        if ap.mode == "bank" or cmd.altitude_offset_m != self._offset:
+            self._offset = cmd.altitude_offset_m
+            ap.resume_track(replace(self._track, height_m=self._track.height_m + cmd.altitude_offset_m))
+
+    def diverged_reason(self) -> str | None:
+        return self.flight.diverged_reason()
+
+    def step(self) -> None:
+        self.flight.step()
+
+    def record(self) -> None:
+        self._t.append(self.flight.t_s)
+        self._rows.append(self.flight.own.raw() + self.flight.intruder.raw())
+        self._mode.append(1 if self.flight.own_autopilot.mode == "bank" else 0)
+
+    def trajectories(self) -> dict:
+        rows = np.asarray(self._rows, float).reshape(len(self._rows), -1)
+        n = rows.shape[1] // 2
+        return {"t_s": np.asarray(self._t), "own_pos_ned_m": rows[:, 0:3], "intruder_pos_ned_m": rows[:, n : n + 3], "rows": rows, "n": n}
+
+    def trajectory_table(self):
+        """Both trajectories, long format: one row per recorded tick per aircraft."""
+        import pyarrow as pa
+
+        tr = self.trajectories()
+        rows, n, t = tr["rows"], tr["n"], tr["t_s"]
+        names = ["north_m", "east_m", "down_m", "v_north_mps", "v_east_mps", "v_down_mps", "phi_rad", "theta_rad", "psi_rad",
+                 "p_radps", "q_radps", "r_radps", "airspeed_mps", "alpha_rad", "beta_rad",
+                 "elevator_norm", "aileron_norm", "rudder_norm", "throttle_norm"]
+        cols = {"t_s": np.concatenate([t, t]), "aircraft": ["own"] * len(t) + ["intruder"] * len(t),
+                "role_model": [self.flight.own.name] * len(t) + [self.flight.intruder.name] * len(t)}
+        for i, name in enumerate(names):
+            cols[name] = np.concatenate([rows[:, i], rows[:, n + i]])
+        cols["autopilot_mode"] = ["bank" if m else "track" for m in self._mode] + ["track"] * len(t)
+        return pa.table(cols)
+
+
+def _intruder_dims(scenario: Scenario) -> tuple[float, float]:
+    from .airframe_geometry import airframe_dimensions
+
+    return airframe_dimensions(scenario.intruder.aircraft)
+
+
+def _decision_dict(d, t_s: float, truth) -> dict:
+    def f(v):
+        return None if v is None or not math.isfinite(v) else float(v)
+
+    return {
+        "t_s": float(t_s),
+        "range_m": truth.range_m,
+        "ttcpa_true_s": truth.ttcpa_s,
+        "ttcpa_est_s": f(d.ttcpa_est_s),
+        "cpa_h_est": f(d.cpa_h_est),
+        "cpa_v_est": f(d.cpa_v_est),
+        "collision": bool(d.collision),
+        "side": d.side,
+    }
+
+
+class _Perception:
+    """Sensor -> tracker -> compensation -> estimator -> decision, per camera tick."""
+
+    def __init__(self, scenario, kind, context, streams, span_m, height_m, course_rad):
+        from detector import DetectorConfig, TrackerConfig, Tracker, mount_from
+
+        from .camera import CameraRig
+        from .stages import load_plugin
+
+        self.scenario = scenario
+        self.kind = kind
+        self.span_m, self.height_m = span_m, height_m
+        self.course_rad = course_rad
+        self.rig = scenario.section("camera") if "camera" in scenario.sections else CameraRig()
+        sensor_cfg = scenario.section("sensor")
+        self.camera_names = [c for c in self.rig.cameras if c in sensor_cfg.cameras]
+        self.mounts = {n: mount_from(self.rig.cameras[n], n) for n in self.camera_names}
+        self.rng = np.random.default_rng(streams["sensor"])
+        plugins = scenario.section("plugins")
+        self.timing = {"render": 0.0, "detect": 0.0, "estimate": 0.0}
+        if kind == "rendered":
+            self.renderer = context.get_renderer(scenario)
+            if plugins.detector:
+                self.detector = load_plugin(plugins.detector)(scenario)
+            else:
+                from detector import Detector
+
+                self.detector = Detector(scenario.section("detector"))
+        else:
+            from .analytic_sensor import AnalyticSensor
+            from .meshes import load_geometry
+
+            model = scenario.section("analytic_sensor").resolved(scenario.source)
+            self.analytic = AnalyticSensor(self.rig, load_geometry(scenario.intruder.aircraft).vertices_body_m, model)
+        self.tracker = Tracker(scenario.section("tracker"), self.mounts)
+        est_cfg = scenario.section("estimator")
+        sr_cfg = scenario.section("size_ratio")
+        if plugins.estimator:
+            factory = load_plugin(plugins.estimator)
+            self.estimators = {n: factory(scenario, m.beta_c_rad, m.focal_px) for n, m in self.mounts.items()}
+        else:
+            from estimator import MeasuredSizeEstimator
+
+            self.estimators = {n: MeasuredSizeEstimator(m.beta_c_rad, m.focal_px, est_cfg, sr_cfg) for n, m in self.mounts.items()}
+        if plugins.decision:
+            self.decision_rule = load_plugin(plugins.decision)(scenario)
+        else:
+            from estimator import DecisionRule
+
+            dcfg = scenario.section("decision")
+            self.decision_rule = DecisionRule(dcfg.pair(), zero_side=dcfg.zero_side)
+        self._first_detection = None
+        self._last_cam = None
+        from .meshes import load_geometry
+
+        self.vertices = load_geometry(scenario.intruder.aircraft).vertices_body_m
+        self.k_true = self.height_m / self.span_m
+
+    def first_detection(self):
+        return self._first_detection
+
+    def process(self, t, own: AircraftState, intr: AircraftState, decided: bool, avoid_phase: str, bank_cmd: float):
+        from detector import compensate
+
+        from .camera import silhouette_box
+
+        images = None
+        t0 = time.perf_counter()
+        if self.kind == "rendered":
+            images = {}
+            frames = {}
+            for n in self.camera_names:
+                img = self.renderer.render_frame(own, intr, n, rng=self.rng)
+                t1 = time.perf_counter()
+                self.timing["render"] += t1 - t0
+                frames[n] = self.detector.detect(img, t, self.mounts[n], own.euler_rad)
+                t0 = time.perf_counter()
+                self.timing["detect"] += t0 - t1
+                images[n] = img
+        else:
+            frames = self.analytic.observe(t, own, intr, self.rng, cameras=self.camera_names)
+            t1 = time.perf_counter()
+            self.timing["detect"] += t1 - t0
+            t0 = t1
+        tracked = self.tracker.update(t, frames, own.euler_rad)
+        truth = instantaneous_truth(t, own.pos_ned_m, own.vel_ned_mps, intr.pos_ned_m, intr.vel_ned_mps, self.course_rad, self.span_m, self.height_m)
+        det = tracked.confirmed
+        est = None
+        comp = None
+        if det is not None:
+            if self._first_detection is None:
+                self._first_detection = {"t_s": float(t), "range_m": truth.range_m, "ttcpa_true_s": truth.ttcpa_s, "camera": det.camera}
+            if self._last_cam is not None and det.camera != self._last_cam:
+                # Hand-over: the new camera's window starts afresh (its angle differs).
+                self.estimators[det.camera].reset()
+            self._last_cam = det.camera
+            comp = compensate(det, own.euler_rad, self.course_rad, self.mounts[det.camera])
+            if comp.sx_px > 0 and comp.sy_px > 0:
+                try:
+                    est = self.estimators[det.camera].push(t, comp.x_px, comp.y_px, comp.sx_px, comp.sy_px)
+                except ValueError as exc:
+                    log.debug("estimator skipped a frame: %s", exc)
+        new_decision = self.decision_rule.update(est) if not decided else None
+        self.timing["estimate"] += time.perf_counter() - t0
+        rows = []
+        for n in self.camera_names:
+            fd = frames[n]
+            box = silhouette_box(own, intr, self.vertices, self.rig.cameras[n])
+            mine = det is not None and det.camera == n
+            row = {
+                "t_s": float(t),
+                "camera": n,
+                "detected": bool(fd.detections),
+                "n_detections": len(fd.detections),
+                "tracked": mine,
+                "ttcpa_true_s": truth.ttcpa_s,
+                "cpa_h_true": truth.cpa_h,
+                "cpa_v_true": truth.cpa_v,
+                "cpa_v_h_true": truth.cpa_v_h,
+                "beta_cpa_true_rad": truth.beta_cpa_rad,
+                "k_true": self.k_true,
+                "range_m": truth.range_m,
+                "true_visible": bool(box.in_front and box.in_image),
+                "true_x_px": _f(box.x_px),
+                "true_y_px": _f(box.y_px),
+                "true_sx_px": _f(box.sx_px),
+                "true_sy_px": _f(box.sy_px),
+                "decision_state": "decided" if (decided or new_decision is not None) else "pending",
+                "avoid_phase": avoid_phase,
+                "own_phi_rad": own.phi_rad,
+                "own_theta_rad": own.theta_rad,
+                "own_psi_rad": own.psi_rad,
+                "bank_cmd_rad": _f(bank_cmd),
+            }
+            if mine:
+                row.update(meas_x_px=det.x_px, meas_y_px=det.y_px, meas_sx_px=det.sx_px, meas_sy_px=det.sy_px)
+                row.update(comp_x_px=comp.x_px, comp_y_px=comp.y_px, comp_sx_px=comp.sx_px, comp_sy_px=comp.sy_px)
+                if est is not None:
+                    row.update(
+                        ttcpa_est_s=_f(est.ttcpa_s),
+                        cpa_h_est=_f(est.cpa_h),
+                        cpa_v_est=_f(est.cpa_v),
+                        cpa_v_h_est=_f(est.cpa_v_h),
+                        beta_cpa_est_rad=_f(est.beta_cpa_rad),
+                        k_est=_f(getattr(est, "k", float("nan"))),
+                        crossing=bool(est.crossing),
+                    )
+            rows.append(row)
+        return rows, new_decision, images
+
+
+def _f(v) -> float:
+    return float(v) if v is not None else float("nan")
+
+
+def _open_video(path: Path, pipeline):
+    if pipeline is None or pipeline.kind != "rendered":
+        from .cli import UserError
+
+        raise UserError("--video needs the rendered sensor (--sensor rendered)")
+    from .overlay import OverlayVideo
+
+    return OverlayVideo(path, pipeline.camera_names, pipeline.rig, fps=pipeline.scenario.rates.camera_hz)
+
+
+def render_scenario_frame_cli(scenario: Scenario, t_s: float, camera: str, out: Path, seed: int | None = None, flown: bool = False) -> Path:
+    """``encsim render``: one frame at ``t_s``, aircraft on their planned tracks (or flown)."""
+    import cv2
+
+    from .cli import UserError
+
+    ctx = EncounterContext()
+    renderer = ctx.get_renderer(scenario)
+    if camera not in renderer.cameras:
+        raise UserError(f"--camera: no camera {camera!r} (cameras: {', '.join(renderer.cameras)})")
+    seed = scenario.seed if seed is None else seed
+    if flown:
+        from .flight import Flight
+
+        plan = plan_encounter(scenario)
+        flight = Flight(scenario, _streams(seed)["flight"], plan)
+        for _ in range(int(round(t_s * scenario.rates.fdm_hz))):
+            flight.step()
+        own, intr = flight.own.state(), flight.intruder.state()
+    else:
+        from .render import states_at
+
+        own, intr = states_at(scenario, t_s)
+    img = renderer.render_frame(own, intr, camera, rng=np.random.default_rng(_streams(seed)["sensor"]))
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if not cv2.imwrite(str(out), img):
+        raise UserError(f"--out: cannot write {out}")
+    return out
