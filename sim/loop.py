@@ -133,6 +133,7 @@ def run_encounter(
         pipeline = _Perception(scenario, kind, context or EncounterContext(), streams, span_m, height_m, plan.own_course_rad)
     jitter_rng = np.random.default_rng(streams["jitter"])
     next_capture = 0
+    frame_index = 0
     pending: list[tuple[float, Any]] = []  # (effective time, decision)
     decision = None
     decision_info = None
@@ -153,6 +154,13 @@ def run_encounter(
                     _, d = pending.pop(0)
                     if decision is None:
                         decision = d
+                if decision is None and avoid_cfg.forced_decision_t_s is not None and t >= avoid_cfg.forced_decision_t_s - 1e-9:
+                    # Testing aid: a collision decision at a chosen time (lead-time sweeps).
+                    decision = _ForcedDecision(t_s=t, side=avoid_cfg.forced_side)
+                    own_f, intr_f = flight.own_state(), flight.intruder_state()
+                    truth = instantaneous_truth(t, own_f.pos_ned_m, own_f.vel_ned_mps, intr_f.pos_ned_m, intr_f.vel_ned_mps, plan.own_course_rad, span_m, height_m)
+                    decision_info = _decision_dict(decision, t, truth)
+                    decision_info["forced"] = True
                 own = flight.own_state()
                 below = None
                 if decision is not None:
@@ -174,7 +182,8 @@ def run_encounter(
                     decision_info = _decision_dict(new_decision, t, truth)
                     pending.append((t + sensor_cfg.latency_s, new_decision))
                 jit = int(jitter_rng.integers(-sensor_cfg.jitter_ticks, sensor_cfg.jitter_ticks + 1)) if sensor_cfg.jitter_ticks else 0
-                next_capture = (tick // cam_period + 1) * cam_period + jit
+                frame_index += 1
+                next_capture = frame_index * cam_period + jit
                 next_capture = max(next_capture, tick + 1)
             reason = flight.diverged_reason() if tick % 12 == 0 else None
             if reason is not None:
@@ -282,6 +291,16 @@ class _FlightLog:
             cols[name] = np.concatenate([rows[:, i], rows[:, n + i]])
         cols["autopilot_mode"] = ["bank" if m else "track" for m in self._mode] + ["track"] * len(t)
         return pa.table(cols)
+
+
+@dataclass(frozen=True)
+class _ForcedDecision:
+    t_s: float
+    side: str
+    collision: bool = True
+    ttcpa_est_s: float | None = None
+    cpa_h_est: float | None = None
+    cpa_v_est: float | None = None
 
 
 def _intruder_dims(scenario: Scenario) -> tuple[float, float]:
