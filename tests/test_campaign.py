@@ -1,0 +1,95 @@
+"""Campaigns: resumable after a kill, independent of the worker count, failures recorded."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+
+from sim.campaign import run_campaign
+from sim.campaign_config import load_campaign
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _campaign_file(tmp_path, runs=4, extra=""):
+    p = tmp_path / "tiny.toml"
+    p.write_text(
+        f'name = "tiny"\nbase = "paper_close"\nruns = {runs}\nroot_seed = 11\nsensor = "analytic"\navoidance = "off"\nduration_s = 14.0\n'
+        '[scenario.geometry]\ntime_to_cpa_s = 10.0\n'
+        '[params.side_offset_m]\ndist = "uniform"\nlow = -15.0\nhigh = 15.0\n' + extra
+    )
+    return p
+
+
+def test_serial_campaign_writes_results(tmp_path):
+    camp = load_campaign(_campaign_file(tmp_path))
+    out = run_campaign(camp, tmp_path / "res", serial=True)
+    runs = pq.read_table(out.out_dir / "runs.parquet").to_pydict()
+    frames = pq.read_table(out.out_dir / "frames.parquet")
+    manifest = json.loads((out.out_dir / "manifest.json").read_text())
+    assert runs["run_id"] == [0, 1, 2, 3] and set(runs["status"]) == {"ok"}
+    assert manifest["root_seed"] == 11 and manifest["code_version"]
+    assert {"ttcpa_est_s", "ttcpa_true_s", "cpa_h_est", "run_id", "avoid"} <= set(frames.column_names)
+    assert runs["p_side_offset_m"] == [s.params["side_offset_m"] for s in camp.run_specs()]
+
+
+def test_a_run_that_fails_is_recorded_and_the_campaign_goes_on(tmp_path):
+    # A stall: the intruder asked to fly far below its stall speed.
+    p = _campaign_file(tmp_path, runs=2, extra='[params.intruder_airspeed_mps]\ndist = "choice"\nvalues = [17.0, 5.5]\n')
+    camp = load_campaign(p)
+    speeds = [s.params["intruder_airspeed_mps"] for s in camp.run_specs()]
+    out = run_campaign(camp, tmp_path / "res", serial=True)
+    runs = pq.read_table(out.out_dir / "runs.parquet").to_pydict()
+    for speed, status, attempts in zip(speeds, runs["status"], runs["attempts"]):
+        if speed < 10:
+            assert status.startswith("failed:") and attempts == camp.max_retries + 1
+        else:
+            assert status == "ok"
+
+
+@pytest.mark.slow
+def test_one_and_two_ray_workers_give_the_same_runs(tmp_path):
+    camp = load_campaign(_campaign_file(tmp_path))
+    a = run_campaign(camp, tmp_path / "w1", workers=1)
+    b = run_campaign(camp, tmp_path / "w2", workers=2)
+    ta = pq.read_table(a.out_dir / "runs.parquet")
+    tb = pq.read_table(b.out_dir / "runs.parquet")
+    assert ta.equals(tb)
+    fa = pq.read_table(a.out_dir / "frames.parquet")
+    fb = pq.read_table(b.out_dir / "frames.parquet")
+    assert fa.num_rows == fb.num_rows and fa.column("t_s").equals(fb.column("t_s"))
+
+
+@pytest.mark.slow
+def test_killed_campaign_resumes_to_the_uninterrupted_result(tmp_path):
+    cfile = _campaign_file(tmp_path, runs=6)
+    ref = run_campaign(load_campaign(cfile), tmp_path / "ref", serial=True)
+    out_root = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "sim.cli", "campaign", str(cfile), "--out", str(out_root), "--serial"]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    parts = out_root / "tiny" / "parts"
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list(parts.glob("*.run.json"))) < 2:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    n_done = len(list(parts.glob("*.run.json")))
+    assert 2 <= n_done < 6, "the kill should land mid-campaign"
+    resumed = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+    assert resumed.returncode == 0, resumed.stderr
+    assert f"({n_done} already done)" in resumed.stdout
+    assert pq.read_table(out_root / "tiny" / "runs.parquet").equals(pq.read_table(ref.out_dir / "runs.parquet"))
+
+
+def test_resume_refuses_another_campaigns_folder(tmp_path):
+    camp = load_campaign(_campaign_file(tmp_path, runs=1))
+    run_campaign(camp, tmp_path / "res", serial=True)
+    other = load_campaign(_campaign_file(tmp_path, runs=2))
+    with pytest.raises(ValueError, match="n_runs: differs"):
+        run_campaign(other, tmp_path / "res", serial=True)
