@@ -48,13 +48,17 @@ class AnalyticSensorModel:
     p_max: float = spec(0.99, gt=0.0, le=1.0)
     contrast_ref: float = spec(60.0, gt=0.0, le=255.0, doc="contrast (grey levels) at which p50_size_px holds")
     contrast: float = spec(60.0, gt=0.0, le=255.0, doc="intruder contrast against the sky (grey levels)")
-    centroid_sigma_px: float = spec(0.35, ge=0.0, le=20.0)
-    size_sigma_px: float = spec(0.5, ge=0.0, le=20.0)
+    centroid_sigma_px: float = spec(0.25, ge=0.0, le=20.0)
+    size_sigma_px: float = spec(0.3, ge=0.0, le=20.0)
     size_gain_x: float = spec(1.0, gt=0.0, le=5.0)
     size_gain_y: float = spec(1.0, gt=0.0, le=5.0)
     size_bias_x_px: float = spec(0.0, ge=-20.0, le=20.0)
     size_bias_y_px: float = spec(0.0, ge=-20.0, le=20.0)
     min_size_px: float = spec(1.0, ge=0.0, le=20.0, doc="no blob smaller than this survives the pipeline")
+    edge_quantum_px: float = spec(
+        0.25, ge=0.0, le=1.0,
+        doc="box edges snap to this grid: 1 = whole pixels (pixel-centre coverage), smaller = the detector's sub-pixel edges, 0 = exact",
+    )
 
     def resolved(self, source: str = "") -> "AnalyticSensorModel":
         """This model with its ``model_file`` values applied under the explicit ones."""
@@ -78,7 +82,7 @@ class AnalyticSensorModel:
 register_section("analytic_sensor", AnalyticSensorModel)
 
 
-def quantise_box(x_min: float, x_max: float, y_min: float, y_max: float) -> tuple[float, float, float, float] | None:
+def quantise_box(x_min: float, x_max: float, y_min: float, y_max: float, quantum_px: float = 1.0) -> tuple[float, float, float, float] | None:
     """Box of the pixels whose centres lie inside a continuous box (relative image
     coordinates whose pixel centres are at ``k - c``; here taken on the integer grid of the
     image-centre convention, i.e. centres at half-integers for even sizes).
@@ -86,8 +90,18 @@ def quantise_box(x_min: float, x_max: float, y_min: float, y_max: float) -> tupl
     Returns (x, y, sx, sy) of the covered pixels' box (edges at pixel borders) or None when
     no pixel centre is covered.
     """
-    # The default principal point is the image centre ((W-1)/2), so relative pixel centres
-    # lie on a half-integer grid for even W: centre_k = k + 0.5.
+    if quantum_px <= 0:
+        return (0.5 * (x_min + x_max), 0.5 * (y_min + y_max), x_max - x_min, y_max - y_min)
+    if quantum_px < 1.0:
+        # Sub-pixel edges (the detector interpolates the edge crossing): snap to the grid.
+        q = quantum_px
+        x0, x1 = round(x_min / q) * q, round(x_max / q) * q
+        y0, y1 = round(y_min / q) * q, round(y_max / q) * q
+        if x1 <= x0 or y1 <= y0:
+            return None
+        return (0.5 * (x0 + x1), 0.5 * (y0 + y1), x1 - x0, y1 - y0)
+    # Whole pixels. The default principal point is the image centre ((W-1)/2), so relative
+    # pixel centres lie on a half-integer grid for even W: centre_k = k + 0.5.
     i0 = math.ceil(x_min - 0.5)
     i1 = math.floor(x_max - 0.5)
     j0 = math.ceil(y_min - 0.5)
@@ -114,7 +128,7 @@ class AnalyticSensor:
         self.vertices = np.asarray(intruder_vertices_body_m, float)
         self.model = model
 
-    def observe(self, t_s: float, own, intruder, rng: np.random.Generator, cameras=None) -> dict:
+    def observe(self, t_s: float, own, intruder, rng: np.random.Generator, cameras=None, boxes=None) -> dict:
         """``{camera: FrameDetections}`` for one capture instant."""
         from detector.base import Detection, FrameDetections
 
@@ -125,13 +139,14 @@ class AnalyticSensor:
         for name, cam in self.rig.cameras.items():
             if cameras is not None and name not in cameras:
                 continue
-            box = silhouette_box(own, intruder, self.vertices, cam)
+            box = boxes[name] if boxes is not None else silhouette_box(own, intruder, self.vertices, cam)
             # Draw every random number every frame so streams do not shift with visibility.
             u_det, n_xy, n_s = rng.random(), rng.standard_normal(2), rng.standard_normal(2)
             dets = []
             if box.in_front and box.in_image:
                 half_w, half_h = cam.width_px / 2.0, cam.height_px / 2.0
-                q = quantise_box(max(box.x_min_px, -half_w), min(box.x_max_px, half_w), max(box.y_min_px, -half_h), min(box.y_max_px, half_h))
+                edges = (max(box.x_min_px, -half_w), min(box.x_max_px, half_w), max(box.y_min_px, -half_h), min(box.y_max_px, half_h))
+                q = quantise_box(*edges, quantum_px=m.edge_quantum_px)
                 if q is not None:
                     qx, qy, qsx, qsy = q
                     p = float(detection_probability(max(qsx, qsy), m.contrast, m))

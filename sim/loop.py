@@ -124,6 +124,9 @@ def run_encounter(
     n_ticks = int(round(scenario.duration_s * rates.fdm_hz))
     cam_period = rates.ticks(rates.camera_hz)
     ctl_period = rates.ticks(rates.control_hz)
+    # Trajectories are logged at the control rate (40 Hz by default); the true CPA is refined
+    # between samples (sim/truth.py), so this loses nothing measurable.
+    log_period = ctl_period
     dt = 1.0 / rates.fdm_hz
     span_m, height_m = _intruder_dims(scenario)
     bank_limit = math.radians(scenario.own.bank_limit_deg if scenario.own.bank_limit_deg is not None else flight.own_bank_limit_deg)
@@ -161,7 +164,6 @@ def run_encounter(
                     truth = instantaneous_truth(t, own_f.pos_ned_m, own_f.vel_ned_mps, intr_f.pos_ned_m, intr_f.vel_ned_mps, plan.own_course_rad, span_m, height_m)
                     decision_info = _decision_dict(decision, t, truth)
                     decision_info["forced"] = True
-                own = flight.own_state()
                 below = None
                 if decision is not None:
                     below = (decision.cpa_v_est or 0.0) > 0  # Y down: positive = intruder below
@@ -190,7 +192,8 @@ def run_encounter(
                 status = f"diverged: {reason}"
                 terminated = reason
                 break
-            flight.record()
+            if tick % log_period == 0 or tick == n_ticks:
+                flight.record()
             if tick < n_ticks:
                 flight.step()
             if progress is not None and (t - last_progress_t >= 0.5 or tick == n_ticks):
@@ -372,12 +375,14 @@ class _Perception:
         if plugins.decision:
             self.decision_rule = load_plugin(plugins.decision)(scenario)
         else:
-            from estimator import DecisionRule
+            from .stages import ConfirmedDecisionRule
 
-            dcfg = scenario.section("decision")
-            self.decision_rule = DecisionRule(dcfg.pair(), zero_side=dcfg.zero_side)
+            self.decision_rule = ConfirmedDecisionRule(scenario.section("decision"))
         self._first_detection = None
-        self._last_cam = None
+        self._last_seen: dict[str, float] = {}
+        # A camera's window restarts after this long without a measurement (3 frames).
+        self.max_gap_s = 3.5 / scenario.rates.camera_hz
+        self.match_gate_rad = math.radians(1.0)
         from .meshes import load_geometry
 
         self.vertices = load_geometry(scenario.intruder.aircraft).vertices_body_m
@@ -385,6 +390,15 @@ class _Perception:
 
     def first_detection(self):
         return self._first_detection
+
+    def _match(self, detections, d_cb, mount):
+        """The detection of another camera in the tracked direction (within the gate)."""
+        best, best_ang = None, self.match_gate_rad
+        for d in detections:
+            ang = math.acos(min(1.0, float(np.dot(mount.ray_cb(d.x_px, d.y_px), d_cb))))
+            if ang < best_ang:
+                best, best_ang = d, ang
+        return best
 
     def process(self, t, own: AircraftState, intr: AircraftState, decided: bool, avoid_phase: str, bank_cmd: float):
         from detector import compensate
@@ -404,8 +418,9 @@ class _Perception:
                 t0 = time.perf_counter()
                 self.timing["detect"] += t0 - t1
                 images[n] = img
-        else:
-            frames = self.analytic.observe(t, own, intr, self.rng, cameras=self.camera_names)
+        boxes = {n: silhouette_box(own, intr, self.vertices, self.rig.cameras[n]) for n in self.camera_names}
+        if self.kind != "rendered":
+            frames = self.analytic.observe(t, own, intr, self.rng, cameras=self.camera_names, boxes=boxes)
             t1 = time.perf_counter()
             self.timing["detect"] += t1 - t0
             t0 = t1
@@ -413,27 +428,42 @@ class _Perception:
         truth = instantaneous_truth(t, own.pos_ned_m, own.vel_ned_mps, intr.pos_ned_m, intr.vel_ned_mps, self.course_rad, self.span_m, self.height_m)
         det = tracked.confirmed
         est = None
-        comp = None
+        per_cam: dict[str, tuple] = {}
         if det is not None:
             if self._first_detection is None:
                 self._first_detection = {"t_s": float(t), "range_m": truth.range_m, "ttcpa_true_s": truth.ttcpa_s, "camera": det.camera}
-            if self._last_cam is not None and det.camera != self._last_cam:
-                # Hand-over: the new camera's window starts afresh (its angle differs).
-                self.estimators[det.camera].reset()
-            self._last_cam = det.camera
-            comp = compensate(det, own.euler_rad, self.course_rad, self.mounts[det.camera])
-            if comp.sx_px > 0 and comp.sy_px > 0:
-                try:
-                    est = self.estimators[det.camera].push(t, comp.x_px, comp.y_px, comp.sx_px, comp.sy_px)
-                except ValueError as exc:
-                    log.debug("estimator skipped a frame: %s", exc)
+            # The confirmed track's direction, found in every camera that sees it: near the
+            # cameras' common edge (head-on, straight ahead) both do, and each camera's window
+            # keeps going instead of restarting at every hand-over.
+            d_cb = self.mounts[det.camera].ray_cb(det.x_px, det.y_px)
+            for n in self.camera_names:
+                match = det if n == det.camera else self._match(frames[n].detections, d_cb, self.mounts[n])
+                if match is None:
+                    continue
+                comp = compensate(match, own.euler_rad, self.course_rad, self.mounts[n])
+                e = None
+                if comp.sx_px > 0 and comp.sy_px > 0:
+                    last = self._last_seen.get(n)
+                    if last is not None and t - last > self.max_gap_s:
+                        self.estimators[n].reset()
+                    self._last_seen[n] = t
+                    try:
+                        e = self.estimators[n].push(t, comp.x_px, comp.y_px, comp.sx_px, comp.sy_px)
+                    except ValueError as exc:
+                        log.debug("estimator skipped a frame: %s", exc)
+                per_cam[n] = (match, comp, e)
+            # The decision uses the primary camera's estimate, or the other camera's when the
+            # primary's window is not full yet.
+            est = per_cam.get(det.camera, (None, None, None))[2]
+            if est is None:
+                est = next((v[2] for v in per_cam.values() if v[2] is not None), None)
         new_decision = self.decision_rule.update(est) if not decided else None
         self.timing["estimate"] += time.perf_counter() - t0
         rows = []
         for n in self.camera_names:
             fd = frames[n]
-            box = silhouette_box(own, intr, self.vertices, self.rig.cameras[n])
-            mine = det is not None and det.camera == n
+            box = boxes[n]
+            mine = n in per_cam
             row = {
                 "t_s": float(t),
                 "camera": n,
@@ -460,17 +490,18 @@ class _Perception:
                 "bank_cmd_rad": _f(bank_cmd),
             }
             if mine:
-                row.update(meas_x_px=det.x_px, meas_y_px=det.y_px, meas_sx_px=det.sx_px, meas_sy_px=det.sy_px)
+                m, comp, e = per_cam[n]
+                row.update(meas_x_px=m.x_px, meas_y_px=m.y_px, meas_sx_px=m.sx_px, meas_sy_px=m.sy_px)
                 row.update(comp_x_px=comp.x_px, comp_y_px=comp.y_px, comp_sx_px=comp.sx_px, comp_sy_px=comp.sy_px)
-                if est is not None:
+                if e is not None:
                     row.update(
-                        ttcpa_est_s=_f(est.ttcpa_s),
-                        cpa_h_est=_f(est.cpa_h),
-                        cpa_v_est=_f(est.cpa_v),
-                        cpa_v_h_est=_f(est.cpa_v_h),
-                        beta_cpa_est_rad=_f(est.beta_cpa_rad),
-                        k_est=_f(getattr(est, "k", float("nan"))),
-                        crossing=bool(est.crossing),
+                        ttcpa_est_s=_f(e.ttcpa_s),
+                        cpa_h_est=_f(e.cpa_h),
+                        cpa_v_est=_f(e.cpa_v),
+                        cpa_v_h_est=_f(e.cpa_v_h),
+                        beta_cpa_est_rad=_f(e.beta_cpa_rad),
+                        k_est=_f(getattr(e, "k", float("nan"))),
+                        crossing=bool(e.crossing),
                     )
             rows.append(row)
         return rows, new_decision, images

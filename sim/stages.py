@@ -32,6 +32,10 @@ class DecisionConfig:
     cpa_h: float | None = spec(None, gt=0.0, le=1000.0)
     cpa_v: float | None = spec(None, gt=0.0, le=1000.0)
     zero_side: str = spec("right", choices=("left", "right"), doc="turn direction when beta_CPA is exactly 0")
+    confirm_frames: int = spec(
+        3, ge=1, le=20,
+        doc="consecutive estimates below the TTCPA threshold before deciding (1 = the paper's first crossing); the CPA is their median",
+    )
 
     def validate(self) -> None:
         custom = self.ttcpa_s is not None or self.cpa_h is not None or self.cpa_v is not None
@@ -49,6 +53,47 @@ class DecisionConfig:
 
 
 register_section("decision", DecisionConfig)
+
+
+class ConfirmedDecisionRule:
+    """The threshold rule of theory.md (estimator.DecisionRule) taken only after
+    ``confirm_frames`` consecutive valid estimates below the TTCPA threshold.
+
+    Why: at the ranges where the TTCPA first dips below a 2-3 s threshold the estimate is
+    noisy (pixel quantisation of an 8-15 px image, docs/estimator.md), and a single outlier
+    would decide. With ``confirm_frames = 1`` this is exactly the paper's rule.
+    """
+
+    def __init__(self, config: DecisionConfig):
+        from estimator import DecisionRule
+
+        self.config = config
+        self.n = config.confirm_frames
+        self._rule = DecisionRule(config.pair(), zero_side=config.zero_side)
+        self._recent: list = []
+        self.decision = None
+
+    def update(self, est):
+        import math
+        from dataclasses import replace as _replace
+
+        import numpy as np
+
+        if self.decision is not None or est is None:
+            return None
+        ok = math.isfinite(est.ttcpa_s) and 0.0 <= est.ttcpa_s < self.config.pair().ttcpa_s
+        if not ok:
+            self._recent.clear()
+            return None
+        self._recent.append(est)
+        if len(self._recent) < self.n:
+            return None
+        med = {k: float(np.median([getattr(e, k) for e in self._recent])) for k in ("cpa_h", "cpa_v", "beta_cpa_rad")}
+        self._rule.reset()
+        d = self._rule.update(_replace(est, **med))
+        self.decision = d
+        return d
+
 
 
 @dataclass(frozen=True)

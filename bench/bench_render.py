@@ -1,0 +1,139 @@
+"""Rendering benchmark: ms per 1280x960 camera frame (fast path and lit 4x MSAA reference),
+the pixel difference between the two on the same frame, and the real-time factor of a 40 s
+paper_close encounter rendering both cameras at 7.5 fps (with sensor effects).
+
+Run alone: ``python bench/bench_render.py``. Logs go to stderr; the LAST stdout line is one
+JSON object with the figures.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from sim.render import Renderer, states_at  # noqa: E402  (sets PYOPENGL_PLATFORM first)
+
+import numpy as np  # noqa: E402
+
+log = logging.getLogger("bench_render")
+
+
+def paper_close():
+    from sim.scenario import GeometryConfig, Scenario
+
+    try:
+        from sim.scenario import load_scenario
+
+        return load_scenario("paper_close")
+    except Exception as exc:  # the shipped file or a sibling stage may be mid-change
+        log.warning("using the built-in paper_close geometry (%s)", exc)
+        return Scenario(
+            name="paper_close",
+            duration_s=40.0,
+            geometry=GeometryConfig(kind="parallel_opposite", side_offset_m=15.0, vertical_offset_m=15.0, time_to_cpa_s=25.0, altitude_m=120.0),
+        )
+
+
+def timed(fn, n):
+    fn()
+    ts = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+    return 1e3 * float(np.median(ts)), 1e3 * float(np.min(ts))
+
+
+def blob(img, sky, thr=100):
+    rows, cols = np.nonzero((img < thr) & sky)
+    if rows.size == 0:
+        return None
+    return [int(cols.min()), int(cols.max()), int(rows.min()), int(rows.max())]
+
+
+def main() -> dict:
+    logging.basicConfig(level=logging.INFO, stream=sys.stderr, format="%(name)s: %(message)s")
+    from sim.camera import horizon_line
+
+    sc = paper_close()
+    t0 = time.perf_counter()
+    r = Renderer(
+        rig=sc.section("camera"), scene=sc.section("scene"), effects=sc.section("sensor_effects"), intruder_aircraft=sc.intruder.aircraft
+    )
+    setup_s = time.perf_counter() - t0
+    # A frame with the intruder at ~190 m in the right camera (t = 20 s, CPA at 25 s).
+    own, intr = states_at(sc, 20.0)
+    cam = r.camera("right")
+    fast_ms, fast_min = timed(lambda: r.render_frame(own, intr, "right"), 40)
+    r_pt = Renderer(rig=sc.section("camera"), scene=sc.section("scene"), intruder_supersampling=1)
+    pt_ms, pt_min = timed(lambda: r_pt.render_frame(own, intr, "right"), 40)
+    ref_ms, ref_min = timed(lambda: r.render_frame(own, intr, "right", quality="reference"), 8)
+    rng = np.random.default_rng(0)
+    noisy_ms, _ = timed(lambda: r.render_frame(own, intr, "right", rng=rng), 20)
+
+    diffs = {}
+    for label, (o, i) in {"t20s_190m": (own, intr), "t24s_60m": states_at(sc, 24.0)}.items():
+        fast = r.render_frame(o, i, "right").astype(int)
+        ref = r.render_frame(o, i, "right", quality="reference").astype(int)
+        d = np.abs(fast - ref)
+        line = horizon_line(o, cam)
+        cols = np.arange(cam.width_px) - cam.cx
+        rows = np.arange(cam.height_px) - cam.cy
+        sky = line.signed_distance_px(cols[None, :], rows[:, None]) < -3
+        bf, br = blob(fast, sky), blob(ref, sky)
+        diffs[label] = {
+            "mean_abs": round(float(d.mean()), 4),
+            "max": int(d.max()),
+            "frac_gt8": float((d > 8).mean()),
+            "n_gt8": int((d > 8).sum()),
+            "blob_fast": bf,
+            "blob_ref": br,
+            "blob_edge_diff_px": None if bf is None or br is None else int(max(abs(a - b) for a, b in zip(bf, br))),
+        }
+
+    # 40 s encounter, both cameras at the scenario's camera rate, with sensor effects.
+    rate = sc.rates.camera_hz
+    n = int(math.floor(sc.duration_s * rate))
+    rng = np.random.default_rng(sc.seed)
+    t0 = time.perf_counter()
+    for k in range(n):
+        o, i = states_at(sc, k / rate)
+        r.render_rig(o, i, rng=rng)
+    wall = time.perf_counter() - t0
+    result = {
+        "bench": "render",
+        "machine": f"{platform.machine()} {os.cpu_count()} cpus",
+        "gl": "EGL " + str(os.environ.get("PYOPENGL_PLATFORM")),
+        "frame_px": [cam.width_px, cam.height_px],
+        "setup_s": round(setup_s, 3),
+        "fast_ms_per_frame": round(fast_ms, 2),
+        "fast_ms_min": round(fast_min, 2),
+        "fast_point_sampled_ms_per_frame": round(pt_ms, 2),
+        "fast_with_sensor_effects_ms": round(noisy_ms, 2),
+        "reference_ms_per_frame": round(ref_ms, 2),
+        "reference_ms_min": round(ref_min, 2),
+        "fast_vs_reference": diffs,
+        "encounter": {
+            "scenario": sc.name,
+            "duration_s": sc.duration_s,
+            "camera_hz": rate,
+            "frames_per_camera": n,
+            "cameras": len(r.cameras),
+            "wall_s": round(wall, 3),
+            "real_time_factor": round(sc.duration_s / wall, 3),
+            "ms_per_camera_frame": round(1e3 * wall / (n * len(r.cameras)), 2),
+        },
+    }
+    return result
+
+
+if __name__ == "__main__":
+    print(json.dumps(main()))

@@ -1,0 +1,270 @@
+"""The flight test's detection pipeline (theory.md, Algorithm 1) on the sky part of a frame.
+
+Order: sky polygon from the (refined) horizon -> crop to its bounding box plus the filters'
+reach -> 5x5 grayscale erosion -> 13x13 Gaussian -> adaptive threshold (9x9 mean minus 2,
+inverted: the intruder is darker than the sky) -> ground mask -> 5x5 binary erosion ->
+5x5 binary dilation -> connected components -> per component: neighbourhood statistics,
+false-object filter, size measurement.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from .base import CameraMount, Detection, FrameDetections, mount_from
+from .config import DetectorConfig
+from .horizon import Horizon, predict_horizon, refine_horizon
+
+__all__ = ["detect", "Detector", "sky_mask"]
+
+log = logging.getLogger(__name__)
+
+_KERNELS: dict[int, np.ndarray] = {}
+
+
+def _kernel(size: int) -> np.ndarray:
+    # Read-only constant cache: identical arrays for every caller, no mutable state shared.
+    k = _KERNELS.get(size)
+    if k is None:
+        k = np.ones((size, size), np.uint8)
+        k.setflags(write=False)
+        _KERNELS[size] = k
+    return k
+
+
+def sky_mask(shape: tuple[int, int], horizon: Horizon | None, margin_px: float) -> np.ndarray:
+    """uint8 mask (255 = sky) of a frame of ``shape`` for a horizon (None: all sky)."""
+    height, width = shape
+    mask = np.zeros((height, width), np.uint8)
+    if horizon is None:
+        mask[:] = 255
+        return mask
+    poly = horizon.sky_polygon(width, height, margin_px)
+    if len(poly):
+        cv2.fillPoly(mask, [np.round((poly + 0.5) * 16).astype(np.int32)], 255, lineType=cv2.LINE_8, shift=4)
+    return mask
+
+
+def _threshold_pipeline(crop: np.ndarray, config: DetectorConfig) -> np.ndarray:
+    """Binary foreground (uint8 0/255) of the morphological pipeline up to the threshold."""
+    dark = config.polarity == "dark"
+    k = _kernel(config.gray_erosion_px)
+    # Grayscale erosion (min filter) grows dark objects, so a 1-2 px intruder survives the
+    # blur; for bright objects the dual (max filter) is used.
+    grown = cv2.erode(crop, k) if dark else cv2.dilate(crop, k)
+    g = config.gaussian_px
+    if g > 1:
+        # Separable filtering with OpenCV's Gaussian kernel: within 1 grey level of
+        # cv2.GaussianBlur and 2x faster (no bit-exact fixed-point path).
+        kern = cv2.getGaussianKernel(g, config.gaussian_sigma_px)
+        blurred = cv2.sepFilter2D(grown, -1, kern, kern)
+    else:
+        blurred = grown
+    if dark:
+        # THRESH_BINARY_INV: foreground where pixel <= local mean - offset.
+        return cv2.adaptiveThreshold(blurred, 255, cv2.ADAPTIVE_THRESH_MEAN_C, cv2.THRESH_BINARY_INV, config.adaptive_block_px, config.adaptive_offset)
+    return cv2.adaptiveThreshold(blurred, 255, cv2.ADAPTIVE_THRESH_MEAN_C, cv2.THRESH_BINARY, config.adaptive_block_px, -config.adaptive_offset)
+
+
+@dataclass
+class _Roi:
+    r0: int
+    c0: int
+    img: np.ndarray
+    mask: np.ndarray
+
+
+def _edges(prof: np.ndarray, keep_idx: np.ndarray) -> tuple[float, float]:
+    """Sub-pixel extent along one axis from the profile of maximum darkness: each end pixel
+    and its (sub-threshold) outer neighbour count with their coverage, estimated relative to
+    the next pixel inwards. Exact for a straight edge over a uniform object; a thin part (a
+    wing seen edge-on) keeps its full length because its own darkness is the reference."""
+    i0, i1 = int(keep_idx[0]), int(keep_idx[-1])
+    n = len(prof)
+
+    def end(i: int, step: int) -> float:
+        inner = prof[i + step] if 0 <= i + step < n and i + step <= i1 and i + step >= i0 else prof[i]
+        ref = max(float(inner), float(prof[i]), 1e-9)
+        c_in = min(float(prof[i]) / ref, 1.0)
+        c_out = float(np.clip(prof[i - step] / ref, 0.0, 1.0)) if 0 <= i - step < n else 0.0
+        return c_in + c_out
+
+    return i0 + 0.5 - end(i0, 1), i1 - 0.5 + end(i1, -1)
+
+
+def _measure(
+    roi: _Roi, fg: np.ndarray, box: tuple[int, int, int, int, int], t_s: float, camera: CameraMount, config: DetectorConfig
+) -> tuple[Detection | None, str]:
+    """Neighbourhood statistics, filter and size of one blob: ``box`` = (x, y, w, h, area)
+    in crop coordinates, ``fg`` the binary foreground."""
+    bx, by, bw, bh, barea = box
+    hh, ww = roi.img.shape
+    g, r = config.neighbourhood_gap_px, config.neighbourhood_width_px
+    ix0, iy0, ix1, iy1 = max(bx - g, 0), max(by - g, 0), min(bx + bw + g, ww), min(by + bh + g, hh)
+    ox0, oy0, ox1, oy1 = max(ix0 - r, 0), max(iy0 - r, 0), min(ix1 + r, ww), min(iy1 + r, hh)
+    win = roi.img[oy0:oy1, ox0:ox1].astype(np.float32)
+    ring = roi.mask[oy0:oy1, ox0:ox1] > 0
+    ring[iy0 - oy0 : iy1 - oy0, ix0 - ox0 : ix1 - ox0] = False
+    n_ring = int(ring.sum())
+    if n_ring < 8:
+        return None, "no neighbourhood"
+    vals = win[ring]
+    background = float(vals.mean())
+    var = float(vals.var())
+    inner = win[iy0 - oy0 : iy1 - oy0, ix0 - ox0 : ix1 - ox0]
+    dk = (background - inner) if config.polarity == "dark" else (inner - background)
+    comp = fg[iy0:iy1, ix0:ix1] > 0
+    contrast = float(dk.max())
+    cam_cx, cam_cy = camera.principal_point_px
+    u_off, v_off = roi.c0 + ix0 - cam_cx, roi.r0 + iy0 - cam_cy
+
+    def make(x0, x1, y0, y1, area, cxm, cym) -> Detection:
+        return Detection(
+            t_s=float(t_s),
+            camera=camera.name,
+            x_px=0.5 * (x0 + x1) + u_off,
+            y_px=0.5 * (y0 + y1) + v_off,
+            sx_px=x1 - x0,
+            sy_px=y1 - y0,
+            area_px=int(area),
+            contrast=contrast,
+            neighbourhood_var=var,
+            centroid_x_px=cxm + u_off,
+            centroid_y_px=cym + v_off,
+            background=background,
+            blob_area_px=barea,
+            blob_sx_px=float(bw),
+            blob_sy_px=float(bh),
+        )
+
+    bx_i, by_i = bx - ix0, by - iy0
+    blob_box = (bx_i - 0.5, bx_i + bw - 0.5, by_i - 0.5, by_i + bh - 0.5)
+    # Rejected candidates keep the blob's box: measuring them costs more than the whole
+    # pipeline on a cloudy frame and nothing downstream uses their sizes.
+    why = ""
+    if contrast < config.min_contrast or contrast <= 0.0:
+        why = "low contrast"
+    elif config.filter_enabled and var > config.max_neighbourhood_var:
+        why = "cluttered neighbourhood"
+    if why:
+        return make(*blob_box, barea, bx_i + 0.5 * (bw - 1), by_i + 0.5 * (bh - 1)), why
+    level = config.size_level_frac * contrast
+    dark = (dk >= level).astype(np.uint8)
+    n_d, lab_d = cv2.connectedComponents(dark, connectivity=8)
+    # Dark pixels that belong to this object: the dark regions touching the component.
+    touching = np.unique(lab_d[(comp) & (dark > 0)])
+    touching = touching[touching > 0]
+    keep = np.isin(lab_d, touching) if len(touching) else dark.astype(bool)
+    if not keep.any():
+        keep = comp
+    w = np.where(keep, np.clip(dk, 0.0, None), 0.0)
+    wsum = float(w.sum())
+    ys, xs = np.nonzero(keep)
+    if wsum > 0:
+        cxm = float((w.sum(axis=0) * np.arange(w.shape[1])).sum() / wsum)
+        cym = float((w.sum(axis=1) * np.arange(w.shape[0])).sum() / wsum)
+    else:
+        cxm, cym = float(xs.mean()), float(ys.mean())
+    if config.size_method == "dark_pixels":
+        rows = slice(ys.min(), ys.max() + 1)
+        cols = slice(xs.min(), xs.max() + 1)
+        dkc = np.clip(dk, 0.0, None)
+        col_prof = dkc[rows, :].max(axis=0)
+        row_prof = dkc[:, cols].max(axis=1)
+        x0, x1 = _edges(col_prof, np.unique(xs))
+        y0, y1 = _edges(row_prof, np.unique(ys))
+        box = (x0, x1, y0, y1)
+    else:
+        box = blob_box
+    return make(*box, int(keep.sum()), cxm, cym), ""
+
+
+def detect(
+    frame: np.ndarray,
+    t_s: float,
+    camera: CameraMount,
+    euler_rad=None,
+    config: DetectorConfig = DetectorConfig(),
+    horizon: Horizon | None = None,
+) -> FrameDetections:
+    """Detect dark objects on the sky of one frame.
+
+    ``frame``: uint8 (H, W) monochrome. ``camera``: the mounting and intrinsics.
+    ``euler_rad``: own (phi, theta, psi) radians, used to predict the horizon; None (and no
+    ``horizon``) processes the whole frame. ``horizon``: an already known horizon (skips
+    prediction and refinement). Positions in the result are relative to the principal point.
+    """
+    if frame.dtype != np.uint8 or frame.ndim != 2:
+        raise ValueError(f"frame must be a uint8 (H, W) array, got {frame.dtype} {frame.shape}")
+    if config.num_threads and cv2.getNumThreads() != config.num_threads:
+        cv2.setNumThreads(config.num_threads)
+    height, width = frame.shape
+    if horizon is None and config.mask_ground and euler_rad is not None:
+        horizon = predict_horizon(euler_rad, camera)
+        if config.horizon_refine:
+            horizon = refine_horizon(frame, horizon, config)
+    if not config.mask_ground:
+        horizon = None
+    poly = horizon.sky_polygon(width, height, config.horizon_margin_px) if horizon is not None else np.array(
+        [[-0.5, -0.5], [width - 0.5, -0.5], [width - 0.5, height - 0.5], [-0.5, height - 0.5]]
+    )
+    if len(poly) == 0:
+        return FrameDetections(float(t_s), camera.name, (), (), horizon)
+    pad = config.pad_px
+    c0 = max(int(math.floor(poly[:, 0].min() + 0.5)) - pad, 0)
+    c1 = min(int(math.ceil(poly[:, 0].max() + 0.5)) + pad, width)
+    r0 = max(int(math.floor(poly[:, 1].min() + 0.5)) - pad, 0)
+    r1 = min(int(math.ceil(poly[:, 1].max() + 0.5)) + pad, height)
+    crop = frame[r0:r1, c0:c1]
+    if crop.shape[0] < 3 or crop.shape[1] < 3:
+        return FrameDetections(float(t_s), camera.name, (), (), horizon)
+    mask = np.zeros(crop.shape, np.uint8)
+    shifted = poly - np.array([c0, r0])
+    cv2.fillPoly(mask, [np.round((shifted + 0.5) * 16).astype(np.int32)], 255, lineType=cv2.LINE_8, shift=4)
+    bw = _threshold_pipeline(crop, config)
+    cv2.bitwise_and(bw, mask, dst=bw)
+    bw = cv2.erode(bw, _kernel(config.binary_erosion_px))
+    bw = cv2.dilate(bw, _kernel(config.binary_dilation_px))
+    # Blobs as outer contours: 5x faster here than connectedComponentsWithStats on a sparse
+    # 1280x960 mask, and a hollow blob (a near object wider than the threshold window) comes
+    # out whole.
+    contours, _ = cv2.findContours(bw, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    boxes = []
+    for cnt in contours:
+        x, y, w, h = cv2.boundingRect(cnt)
+        area = cv2.countNonZero(bw[y : y + h, x : x + w])
+        if config.min_blob_area_px <= area <= config.max_blob_area_px:
+            boxes.append((x, y, w, h, area))
+    if len(boxes) > config.max_candidates:
+        log.debug("%d blobs, examining the %d largest", len(boxes), config.max_candidates)
+        boxes = sorted(boxes, key=lambda b: (-b[4], b[1], b[0]))[: config.max_candidates]
+    boxes.sort(key=lambda b: (b[1], b[0]))
+    roi = _Roi(r0, c0, crop, mask)
+    accepted, rejected = [], []
+    for box in boxes:
+        det, why = _measure(roi, bw, box, t_s, camera, config)
+        if det is None:
+            continue
+        (rejected if why else accepted).append(det)
+    return FrameDetections(float(t_s), camera.name, tuple(accepted), tuple(rejected), horizon)
+
+
+@dataclass
+class Detector:
+    """The pluggable detector: a config and the camera mounts by name; :meth:`detect` runs
+    :func:`detect` on one camera's frame."""
+
+    config: DetectorConfig = field(default_factory=DetectorConfig)
+    cameras: dict[str, CameraMount] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.cameras = {name: mount_from(m, name) for name, m in self.cameras.items()}
+
+    def detect(self, frame: np.ndarray, t_s: float, camera: CameraMount | str, euler_rad=None) -> FrameDetections:
+        mount = self.cameras[camera] if isinstance(camera, str) else camera
+        return detect(frame, t_s, mount, euler_rad, self.config)

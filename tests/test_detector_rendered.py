@@ -1,0 +1,100 @@
+"""The detector on rendered paper_close frames (sim/render.py, fast mode, default clear sky
+and sensor noise): 15 m side, 15 m above, opposite directions, Ultra Stick 1.27 m span.
+
+Documented figures (docs/detector.md): the intruder is detected inside its true box in
+every frame from 300 m inwards until it leaves the field of view, the first stable
+(confirmed) detection comes at >= 300 m, and a clear sky gives no false positives.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.slow
+
+DETECT_ALWAYS_FROM_M = 300.0
+
+
+@pytest.fixture(scope="session")
+def renderer():
+    render = pytest.importorskip("sim.render")
+    try:
+        r = render.Renderer()
+        r.render_ideal(*render.states_at(_scenario(), 0.0), "right")
+    except Exception as exc:  # no EGL on this machine
+        pytest.skip(f"renderer unavailable: {exc}")
+    return r
+
+
+def _scenario():
+    from sim.scenario import load_scenario
+
+    return load_scenario("paper_close")
+
+
+def _wobble(own, t):
+    """Own attitude oscillating about the track as in turbulent track following."""
+    e = np.array([math.radians(8.0 * math.sin(0.7 * t)), math.radians(3.0 * math.sin(1.1 * t)), own.euler_rad[2] + math.radians(2.0 * math.sin(0.5 * t))])
+    return dataclasses.replace(own, euler_rad=e)
+
+
+def test_paper_close_detected_inside_true_box(renderer):
+    from detector import Tracker, TrackerConfig, detect, mount_from
+    from detector.metrics import FrameRecord, FrameTruth, evaluate, matches
+    from sim.camera import silhouette_box
+    from sim.meshes import load_geometry
+    from sim.render import states_at
+
+    sc = _scenario()
+    verts = load_geometry("ultrastick").vertices_body_m
+    mounts = {n: mount_from(renderer.camera(n), n) for n in renderer.cameras}
+    tracker = Tracker(TrackerConfig(), mounts)
+    rng = np.random.default_rng(2024)
+    records, misses = [], []
+    for k in range(int(12 * 7.5), int(25 * 7.5) + 1):
+        t = k / 7.5
+        own, intr = states_at(sc, t)
+        own = _wobble(own, t)
+        dets, truths = [], []
+        for n in renderer.cameras:
+            img = renderer.render_frame(own, intr, n, rng=rng)
+            fd = detect(img, t, mounts[n], own.euler_rad)
+            box = silhouette_box(own, intr, verts, renderer.camera(n))
+            tr = FrameTruth(t, n, bool(box.in_front and box.in_image), box.x_px, box.y_px, box.sx_px, box.sy_px, box.range_m, 25.0 - t)
+            truths.append(tr)
+            dets.extend(fd.detections)
+            # Fully inside the image (the box partly out of the frame at the end is not a test).
+            inside = tr.visible and mounts[n].contains(box.x_min_px, box.y_min_px, 2) and mounts[n].contains(box.x_max_px, box.y_max_px, 2)
+            if inside and box.range_m <= DETECT_ALWAYS_FROM_M and not any(matches(d, tr, margin_px=0.0) for d in fd.detections):
+                misses.append((t, n, box.range_m))
+        out = tracker.update(t, dets, own.euler_rad)
+        records.append(FrameRecord(t, tuple(dets), tuple(truths), out.detection))
+    m = evaluate(records)
+    assert misses == []
+    assert m.n_false_positives == 0
+    assert m.first_detection is not None and m.first_detection["range_m"] >= DETECT_ALWAYS_FROM_M
+    # One track from the first confirmation to the end, across the hand-over of the overlap.
+    ids = {r.tracked.track_id for r in records if r.tracked is not None}
+    assert len(ids) == 1
+    # Sizes at the ranges where the intruder is over 12 px wide: within 1.5 px of the silhouette.
+    big = [(d, tr) for r in records for d in r.detections for tr in r.truths if matches(d, tr, 0.0) and 12.0 <= tr.sx_px and tr.range_m > 30.0]
+    assert big and max(abs(d.sx_px - tr.sx_px) for d, tr in big) < 1.5
+
+
+@pytest.mark.parametrize("euler_deg", [(0.0, 0.0, 0.0), (25.0, 5.0, 90.0), (-20.0, -4.0, 200.0)])
+def test_clear_sky_no_false_positives(renderer, euler_deg):
+    from detector import detect, mount_from
+    from sim.render import states_at
+
+    own, _ = states_at(_scenario(), 0.0)
+    own = dataclasses.replace(own, euler_rad=np.radians(euler_deg))
+    rng = np.random.default_rng(7)
+    for n in renderer.cameras:
+        img = renderer.render_frame(own, None, n, rng=rng)
+        fd = detect(img, 0.0, mount_from(renderer.camera(n), n), own.euler_rad)
+        assert fd.detections == (), (n, fd.detections)
+        assert fd.horizon.refined

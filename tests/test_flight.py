@@ -1,0 +1,170 @@
+"""Flight: trim at t = 0, track following, turns, determinism, divergence."""
+
+import math
+
+import numpy as np
+import pytest
+
+from sim.autopilot import Autopilot, Track, cross_track_error, gains_for
+from sim.flight import Aircraft, Flight, fly_open_loop, geodetic_to_ned, ned_to_geodetic, turbulence_seeds
+from sim.scenario import scenario_from_dict
+
+G = 9.80665
+
+
+def _errors(traj, start, course, airspeed, settle_s=5.0):
+    tr = Track(np.asarray(start), course, -start[2], airspeed)
+    ey = np.array([cross_track_error(p, tr) for p in traj.pos_ned_m])
+    eh = -traj.pos_ned_m[:, 2] - (-start[2])
+    s = traj.t_s >= settle_s
+    return float(np.sqrt(np.mean(ey[s] ** 2))), float(np.sqrt(np.mean(eh[s] ** 2)))
+
+
+def test_flat_earth_round_trip():
+    lat, lon = ned_to_geodetic(1234.5, -987.6, 220.0)
+    n, e = geodetic_to_ned(lat, lon, 220.0)
+    assert n == pytest.approx(1234.5, abs=1e-6) and e == pytest.approx(-987.6, abs=1e-6)
+
+
+@pytest.mark.parametrize("name,v", [("ultrastick", 17.0), ("sindy", 20.0)])
+def test_trimmed_from_t0(name, v):
+    start = np.array([100.0, -50.0, -120.0])
+    ac = Aircraft(name, start, math.radians(30.0), v, terrain_altitude_m=300.0)
+    s0 = ac.state()
+    assert s0.pos_ned_m == pytest.approx(start, abs=1e-3)
+    assert s0.airspeed_mps == pytest.approx(v, abs=1e-3)
+    assert math.atan2(s0.vel_ned_mps[1], s0.vel_ned_mps[0]) == pytest.approx(math.radians(30.0), abs=1e-3)
+    for _ in range(240):  # 2 s with fixed trim controls
+        ac.step()
+    s = ac.state()
+    assert abs(s.height_m - 120.0) < 0.05
+    assert abs(s.airspeed_mps - v) < 0.02
+    assert abs(s.phi_rad) < math.radians(0.5)
+    assert ac.diverged_reason() is None
+
+
+def test_track_following_calm():
+    sc = scenario_from_dict({"name": "calm", "duration_s": 60.0, "geometry": {"kind": "crossing", "crossing_angle_deg": 70.0, "own_course_deg": 20.0}})
+    r = fly_open_loop(sc, 3)
+    assert r.diverged is None and r.duration_s == pytest.approx(60.0)
+    p = r.plan
+    for traj, start, course, v in ((r.own, p.own_start_ned_m, p.own_course_rad, p.own_airspeed_mps), (r.intruder, p.intruder_start_ned_m, p.intruder_course_rad, p.intruder_airspeed_mps)):
+        ey, eh = _errors(traj, start, course, v)
+        assert ey < 0.5, traj.name
+        assert eh < 1.0, traj.name
+        assert np.sqrt(np.mean((traj.airspeed_mps - v) ** 2)) < 0.2
+
+
+def test_track_following_steady_wind():
+    sc = scenario_from_dict({"name": "wind", "duration_s": 40.0, "atmosphere": {"wind_speed_mps": 6.0, "wind_from_deg": 60.0}})
+    r = fly_open_loop(sc, 3)
+    p = r.plan
+    ey, eh = _errors(r.own, p.own_start_ned_m, p.own_course_rad, p.own_airspeed_mps, settle_s=10.0)
+    assert ey < 0.5 and eh < 1.0
+    flight = Flight(sc, 3)
+    assert flight.own.fdm["atmosphere/wind-north-fps"] * 0.3048 == pytest.approx(-6.0 * math.cos(math.radians(60)), abs=1e-6)
+
+
+def test_track_following_moderate_turbulence_bounded():
+    sc = scenario_from_dict(
+        {
+            "name": "turb",
+            "duration_s": 60.0,
+            "atmosphere": {"turbulence": "milspec", "turbulence_severity": 4, "wind_at_20ft_mps": 15.0, "wind_speed_mps": 5.0, "wind_from_deg": 40.0},
+        }
+    )
+    r = fly_open_loop(sc, 11)
+    assert r.diverged is None
+    p = r.plan
+    for traj, start, course, v in ((r.own, p.own_start_ned_m, p.own_course_rad, p.own_airspeed_mps), (r.intruder, p.intruder_start_ned_m, p.intruder_course_rad, p.intruder_airspeed_mps)):
+        ey, eh = _errors(traj, start, course, v)
+        assert ey < 5.0 and eh < 5.0, (traj.name, ey, eh)
+        assert np.abs(traj.euler_rad[:, 0]).max() < math.radians(40.0)
+
+
+@pytest.mark.parametrize("name,v,bank_deg", [("ultrastick", 17.0, 30.0), ("sindy", 20.0, 30.0), ("sindy", 20.0, 40.0)])
+def test_steady_turn_radius(name, v, bank_deg):
+    ac = Aircraft(name, np.array([0.0, 0.0, -120.0]), 0.0, v)
+    track = Track(np.array([0.0, 0.0, -120.0]), 0.0, 120.0, v)
+    ap = Autopilot(gains_for(name), ac.trim, track, 1.0 / 40.0)
+    ap.command_bank(math.radians(bank_deg))
+    pos, spd, phi = [], [], []
+    for k in range(120 * 40):
+        if k % 3 == 0:
+            ac.apply(ap.update(ac.state()))
+        ac.step()
+        if k >= 120 * 15:
+            s = ac.state()
+            pos.append(s.pos_ned_m[:2])
+            spd.append(math.hypot(s.vel_ned_mps[0], s.vel_ned_mps[1]))
+            phi.append(s.phi_rad)
+    pos = np.array(pos)
+    # Least-squares circle: x^2 + y^2 = 2 a x + 2 b y + c
+    A = np.c_[2 * pos, np.ones(len(pos))]
+    a, b, c = np.linalg.lstsq(A, (pos**2).sum(1), rcond=None)[0]
+    radius = math.sqrt(c + a * a + b * b)
+    expected = np.mean(spd) ** 2 / (G * math.tan(np.mean(phi)))
+    assert radius == pytest.approx(expected, rel=0.05)
+    assert np.mean(phi) == pytest.approx(math.radians(bank_deg), abs=math.radians(2.0))
+    assert ac.diverged_reason() is None
+
+
+def _turb_scenario():
+    return scenario_from_dict({"name": "det", "duration_s": 10.0, "atmosphere": {"turbulence": "milspec", "turbulence_severity": 4, "wind_at_20ft_mps": 15.0}})
+
+
+def test_same_seed_bit_identical_and_seeds_differ():
+    sc = _turb_scenario()
+    a = fly_open_loop(sc, 42)
+    b = fly_open_loop(sc, 42)
+    c = fly_open_loop(sc, 43)
+    assert np.array_equal(a.own.pos_ned_m, b.own.pos_ned_m) and np.array_equal(a.intruder.euler_rad, b.intruder.euler_rad)
+    assert not np.array_equal(a.own.pos_ned_m, c.own.pos_ned_m)
+    s1, s2 = turbulence_seeds(42)
+    assert s1 != s2 and turbulence_seeds(np.random.SeedSequence(42)) == (s1, s2)
+
+
+def test_two_flights_coexist_interleaved():
+    sc = _turb_scenario()
+    ref = fly_open_loop(sc, 5)
+    f1, f2 = Flight(sc, 5), Flight(sc, 6)
+    for _ in range(600):
+        f1.step()
+        f2.step()
+    i = int(np.argmin(np.abs(ref.t_s - f1.t_s)))
+    assert np.array_equal(np.array(f1.own.raw()), np.r_[ref.own.pos_ned_m[i], ref.own.vel_ned_mps[i], ref.own.euler_rad[i], ref.own.rates_body_radps[i], ref.own.airspeed_mps[i], ref.own.alpha_rad[i], ref.own.beta_rad[i], ref.own.controls[i]])
+
+
+def test_bank_override_hook_and_resume():
+    sc = scenario_from_dict({"name": "hook", "duration_s": 20.0})
+
+    def hook(flight):
+        if flight.t_s < 8.0:
+            flight.own_autopilot.command_bank(math.radians(35.0))
+        else:
+            flight.own_autopilot.resume_track()
+
+    r = fly_open_loop(sc, 1, on_tick=hook)
+    assert r.diverged is None
+    assert r.own.mode[(r.t_s > 0.01) & (r.t_s < 7.9)].all() and not r.own.mode[r.t_s > 8.1].any()
+    assert np.degrees(r.own.euler_rad[(r.t_s > 4) & (r.t_s < 8), 0]).mean() == pytest.approx(35.0, abs=2.0)
+
+
+def test_diverged_stall_and_ground():
+    ac = Aircraft("ultrastick", np.array([0.0, 0.0, -120.0]), 0.0, 17.0)
+    ac.set_controls(elevator_norm=-1.0, throttle_norm=0.0)
+    reasons = set()
+    for _ in range(120 * 20):
+        ac.step()
+        r = ac.diverged_reason()
+        if r:
+            reasons.add(r)
+            break
+    assert reasons == {"stall"}
+    low = Aircraft("sindy", np.array([0.0, 0.0, -15.0]), 0.0, 20.0)
+    low.set_controls(elevator_norm=0.6, throttle_norm=0.0)
+    for _ in range(120 * 20):
+        low.step()
+        if low.diverged_reason():
+            break
+    assert low.diverged_reason() == "ground"

@@ -1,0 +1,62 @@
+"""The HTML campaign report: written from a synthetic campaign, links resolve, bad input."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from sim.report import report_main, write_report
+from sim.synthetic import write_synthetic_campaign
+from sim.tune import TuneConstraints, TuneInputError, tune, write_tune_outputs
+
+
+def _links(index: Path) -> list[str]:
+    return re.findall(r"(?:src|href)='([^']+)'", index.read_text())
+
+
+def test_report_runs_tune_and_links_existing_pngs(tmp_path: Path) -> None:
+    camp = write_synthetic_campaign(tmp_path / "camp", 80, seed=2, paired=True, sensors=("analytic", "rendered"))
+    index = write_report(camp.result_dir)
+    assert index == camp.result_dir / "report" / "index.html"
+    assert (camp.result_dir / "tune" / "tune.json").is_file()  # tune ran with defaults
+    text = index.read_text()
+    assert text.startswith("<!DOCTYPE html>") and text.rstrip().endswith("</html>")
+    images = re.findall(r"<img src='([^']+)'", text)
+    assert {"roc.png", "nomogram_cpa_h.png", "nomogram_cpa_v.png", "ttcpa_error.png", "cpa_error.png",
+            "beta_error.png", "k_error.png"} <= set(images)
+    for link in _links(index):
+        assert not link.startswith(("/", "http")), link
+        assert (index.parent / link).is_file(), link
+    for heading in ("Manifest", "Run outcomes", "Table 7 pairs", "Per-sensor rates", "Paired runs", "Estimation error",
+                    "Flight-test style encounter table", "Recommended pair"):
+        assert heading in text, heading
+    assert "analytic missed rate" in text and "rendered missed rate" in text
+    assert "with avoidance" in text and "open loop" in text
+
+
+def test_report_uses_existing_tune_results(tmp_path: Path) -> None:
+    camp = write_synthetic_campaign(tmp_path / "c2", 40, seed=4)
+    res = tune(camp.result_dir, [2.0, 3.0], [20.0], [5.0], collision_radius_m=17.5,
+               constraints=TuneConstraints(max_missed_rate=0.5))
+    write_tune_outputs(res, plots=False)
+    index = write_report(camp.result_dir)
+    text = index.read_text()
+    assert "≤ 17.5 m" in text and "Per-sensor" not in text and "Paired runs" not in text
+    assert "No plots in tune/." in text  # plots were skipped; nothing dangling is linked
+    assert all((index.parent / link).is_file() for link in _links(index) if not link.startswith("../"))
+    summary = json.loads((camp.result_dir / "tune" / "tune.json").read_text())
+    assert summary["settings"]["collision_radius_m"] == 17.5
+
+
+def test_report_bad_input(tmp_path: Path, capsys) -> None:
+    with pytest.raises(TuneInputError, match="result folder not found"):
+        write_report(tmp_path / "missing")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(TuneInputError, match=r"manifest\.json: file not found"):
+        write_report(tmp_path / "empty")
+    assert report_main([str(tmp_path / "empty")]) == 2
+    err = capsys.readouterr().err
+    assert "manifest.json: file not found" in err and "Traceback" not in err
