@@ -20,10 +20,11 @@ def test_sampling_is_deterministic_and_per_run():
     b = load_campaign("smoke").run_specs()
     assert [(s.run_id, s.seed, s.params) for s in a] == [(s.run_id, s.seed, s.params) for s in b]
     # Adding runs does not change the earlier ones (one SeedSequence child per run index).
-    c = load_campaign("smoke", runs=6).run_specs()
-    assert [(s.seed, s.params) for s in c[:8]] == [(s.seed, s.params) for s in a]
+    n = load_campaign("smoke").runs
+    c = load_campaign("smoke", runs=n + 3).run_specs()
+    assert [(s.seed, s.params) for s in c[: len(a)]] == [(s.seed, s.params) for s in a]
     seeds = {s.seed for s in a}
-    assert len(seeds) == 4
+    assert len(seeds) == n
     # Paired: the same encounter (seed, parameters) flown open loop and with avoidance.
     assert (a[0].seed, a[0].avoid, a[1].seed, a[1].avoid) == (a[1].seed, False, a[0].seed, True)
     assert a[0].scenario.geometry.side_offset_m == a[0].params["side_offset_m"]
