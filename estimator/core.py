@@ -460,6 +460,17 @@ def estimate_batch(
     )
 
 
+def check_camera_args(beta_c_rad: float, f_px: float, size_ratio: float | None = None) -> None:
+    """Raise ``ValueError("name: reason")`` for a non-finite camera angle, a non-positive
+    focal length or size ratio."""
+    if not (math.isfinite(f_px) and f_px > 0):
+        raise ValueError(f"f_px: must be finite and > 0, got {f_px!r}")
+    if not math.isfinite(beta_c_rad):
+        raise ValueError(f"beta_c_rad: must be finite, got {beta_c_rad!r}")
+    if size_ratio is not None and not (math.isfinite(size_ratio) and size_ratio > 0):
+        raise ValueError(f"size_ratio: must be finite and > 0, got {size_ratio!r}")
+
+
 def estimate(
     t_s,
     x_px,
@@ -501,12 +512,7 @@ def estimate(
     for name in ("sx_px", "sy_px"):
         if np.any(arrays[name] <= 0):
             raise ValueError(f"{name}: sizes must be > 0")
-    if not (math.isfinite(f_px) and f_px > 0):
-        raise ValueError(f"f_px: must be finite and > 0, got {f_px!r}")
-    if not math.isfinite(beta_c_rad):
-        raise ValueError(f"beta_c_rad: must be finite, got {beta_c_rad!r}")
-    if size_ratio is not None and not (math.isfinite(size_ratio) and size_ratio > 0):
-        raise ValueError(f"size_ratio: must be finite and > 0, got {size_ratio!r}")
+    check_camera_args(beta_c_rad, f_px, size_ratio)
     batch = estimate_batch(
         *(arrays[k][None, :] for k in ("t_s", "x_px", "y_px", "sx_px", "sy_px")),
         beta_c_rad, f_px, cfg, size_ratio,

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .core import CpaEstimate, EstimatorConfig, estimate, modified_image_parameters
+from .core import CpaEstimate, EstimatorConfig, check_camera_args, estimate, modified_image_parameters
 
 __all__ = ["SizeRatioConfig", "SizeRatioEstimator", "MeasuredSizeEstimator", "extend_vertical_size"]
 
@@ -125,10 +125,7 @@ class MeasuredSizeEstimator:
     ):
         self.config = config if config is not None else EstimatorConfig()
         self.config.validate()
-        if not (math.isfinite(f_px) and f_px > 0):
-            raise ValueError(f"f_px: must be finite and > 0, got {f_px!r}")
-        if not math.isfinite(beta_c_rad):
-            raise ValueError(f"beta_c_rad: must be finite, got {beta_c_rad!r}")
+        check_camera_args(beta_c_rad, f_px)
         self.beta_c_rad = float(beta_c_rad)
         self.f_px = float(f_px)
         self.size_ratio = SizeRatioEstimator(size_ratio_config, f_px)

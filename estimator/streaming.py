@@ -7,7 +7,7 @@ from collections import deque
 
 import numpy as np
 
-from .core import CpaEstimate, EstimatorConfig, estimate
+from .core import CpaEstimate, EstimatorConfig, check_camera_args, estimate
 
 __all__ = ["StreamingEstimator"]
 
@@ -32,12 +32,7 @@ class StreamingEstimator:
     ):
         self.config = config if config is not None else EstimatorConfig()
         self.config.validate()
-        if not (math.isfinite(f_px) and f_px > 0):
-            raise ValueError(f"f_px: must be finite and > 0, got {f_px!r}")
-        if not math.isfinite(beta_c_rad):
-            raise ValueError(f"beta_c_rad: must be finite, got {beta_c_rad!r}")
-        if size_ratio is not None and not (math.isfinite(size_ratio) and size_ratio > 0):
-            raise ValueError(f"size_ratio: must be finite and > 0, got {size_ratio!r}")
+        check_camera_args(beta_c_rad, f_px, size_ratio)
         self.beta_c_rad = float(beta_c_rad)
         self.f_px = float(f_px)
         self.size_ratio = size_ratio

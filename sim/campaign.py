@@ -32,15 +32,11 @@ from typing import Any, Callable, Iterable
 import numpy as np
 
 from .campaign_config import Campaign, RunSpec, load_campaign
+from .results import json_default as _json_default
 
 __all__ = ["run_campaign", "run_campaign_cli", "consolidate", "code_version", "EncounterWorkerCore"]
 
 log = logging.getLogger(__name__)
-
-# Columns of runs.parquet that are not outcome metrics but bookkeeping; wall-clock columns are
-# never written there (they would make two identical campaigns differ).
-_NONDETERMINISTIC = {"wall_s", "realtime_factor", "attempts_wall_s"}
-
 
 def code_version() -> str:
     """The package version plus the git commit of the source tree, when there is one."""
@@ -73,7 +69,11 @@ def _flatten(prefix: str, value: Any, out: dict) -> None:
 
 
 def run_row(spec: RunSpec, summary: dict | None, status: str, attempts: int) -> dict:
-    """One row of runs.parquet from an encounter's summary."""
+    """One row of runs.parquet from an encounter's summary.
+
+    Only deterministic outcome fields are copied: wall-clock figures (``wall_s``,
+    ``realtime_factor``) would make two identical campaigns differ, so they go to timing.json.
+    """
     row: dict[str, Any] = {"run_id": spec.run_id, "seed": spec.seed, "avoid": spec.avoid, "status": status, "attempts": attempts}
     for k, v in spec.params.items():
         row[f"p_{k}"] = v
@@ -91,7 +91,7 @@ def run_row(spec: RunSpec, summary: dict | None, status: str, attempts: int) -> 
             flat[f"decision_{k}"] = dec.get(k)
         flat["avoidance_start_t_s"] = summary.get("avoidance_start_t_s")
         row.update(flat)
-    return {k: v for k, v in row.items() if k not in _NONDETERMINISTIC}
+    return row
 
 
 class EncounterWorkerCore:
@@ -148,16 +148,6 @@ def _write_part(part_dir: Path, spec: RunSpec, row: dict, frames) -> None:
     tmp = part_dir / f".{stem}.run.json.tmp"
     tmp.write_text(json.dumps(row, default=_json_default, sort_keys=True))
     os.replace(tmp, part_dir / f"{stem}.run.json")
-
-
-def _json_default(o):
-    if isinstance(o, (np.floating,)):
-        return float(o)
-    if isinstance(o, (np.integer,)):
-        return int(o)
-    if isinstance(o, np.bool_):
-        return bool(o)
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
 def _done_parts(part_dir: Path) -> set[str]:

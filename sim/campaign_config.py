@@ -26,14 +26,13 @@ from __future__ import annotations
 import copy
 import itertools
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .config import ConfigError
+from .config import ConfigError, read_toml, unknown_key
 from .scenario import SCENARIO_DIR, Scenario, resolve_scenario_path, scenario_from_dict
 
 __all__ = ["Campaign", "ParamDist", "RunSpec", "load_campaign", "resolve_campaign_path", "PARAM_ALIASES", "CAMPAIGN_DIR"]
@@ -237,20 +236,10 @@ def load_campaign(name_or_path: str | Path, *, runs: int | None = None, sensor: 
     """Load and validate a campaign file; every sampled scenario is validated too."""
     path = resolve_campaign_path(name_or_path)
     source = str(path)
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(source, "toml", f"not valid TOML: {exc}") from None
-    except OSError as exc:
-        raise ConfigError(source, "file", f"cannot read: {exc.strerror}") from None
+    data = read_toml(path)
     for key in data:
         if key not in _TOP_KEYS:
-            import difflib
-
-            close = difflib.get_close_matches(key, sorted(_TOP_KEYS), n=1)
-            hint = f" (did you mean '{close[0]}'?)" if close else f" (known: {', '.join(sorted(_TOP_KEYS))})"
-            raise ConfigError(source, key, f"unknown key{hint}")
+            raise unknown_key(source, key, key, _TOP_KEYS)
     name = data.get("name", path.stem)
     if not isinstance(name, str) or not name or "/" in name:
         raise ConfigError(source, "name", f"expected a non-empty string without '/', got {name!r}")
@@ -262,8 +251,7 @@ def load_campaign(name_or_path: str | Path, *, runs: int | None = None, sensor: 
         base_path = base_candidate if base_candidate.is_file() else resolve_scenario_path(base)
     except ConfigError as exc:
         raise ConfigError(source, "base", exc.reason) from None
-    with open(base_path, "rb") as fh:
-        base_data = tomllib.load(fh)
+    base_data = read_toml(base_path)
     overrides = data.get("scenario", {})
     if not isinstance(overrides, dict):
         raise ConfigError(source, "scenario", "expected a table of scenario overrides")

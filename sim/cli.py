@@ -225,23 +225,12 @@ _COMMANDS = {
 }
 
 
-def _extra_commands() -> dict:
-    extra = {}
-    try:
-        from .extra_cli import COMMANDS  # replay, calibrate: added as they land
-
-        extra.update(COMMANDS)
-    except ImportError:
-        pass
-    return extra
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="encsim", description="Closed-loop encounter simulator for vision-based sense and avoid.")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output (-vv for debug)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
-    for name, (add, _) in {**_COMMANDS, **_OPTIONAL, **_extra_commands()}.items():
+    for name, (add, _) in {**_COMMANDS, **_OPTIONAL}.items():
         try:
             add(sub)
         except ImportError as exc:  # a stage whose module is not installed
@@ -255,7 +244,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(level=[logging.WARNING, logging.INFO, logging.DEBUG][min(args.verbose, 2)], format="%(levelname)s %(name)s: %(message)s")
-    handler = {**_COMMANDS, **_OPTIONAL, **_extra_commands()}[args.command][1]
+    handler = {**_COMMANDS, **_OPTIONAL}[args.command][1]
     try:
         return handler(args) or 0
     except (ConfigError, UserError) as exc:
@@ -264,11 +253,6 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"encsim {args.command}: interrupted", file=sys.stderr)
         return 130
-    except Exception as exc:  # noqa: BLE001 - the last line of defence for a user-facing tool
-        if getattr(exc, "user_facing", False) or exc.__class__.__name__.endswith(("InputError", "TuneError", "ReportError")):
-            print(f"encsim {args.command}: error: {exc}", file=sys.stderr)
-            return 2
-        raise
 
 
 if __name__ == "__main__":

@@ -22,7 +22,7 @@ import typing
 from dataclasses import MISSING, field
 from typing import Any
 
-__all__ = ["ConfigError", "spec", "build", "to_dict"]
+__all__ = ["ConfigError", "spec", "build", "to_dict", "unknown_key", "read_toml"]
 
 
 class ConfigError(ValueError):
@@ -34,6 +34,27 @@ class ConfigError(ValueError):
         self.reason = reason
         where = f"{source}: " if source else ""
         super().__init__(f"{where}{field_path}: {reason}")
+
+
+def unknown_key(source: str, path: str, key: str, known) -> ConfigError:
+    """The error for a key that is not one of ``known``, with a did-you-mean hint."""
+    known = sorted(known)
+    close = difflib.get_close_matches(key, known, n=1)
+    hint = f" (did you mean '{close[0]}'?)" if close else f" (known: {', '.join(known)})"
+    return ConfigError(source, path, f"unknown key{hint}")
+
+
+def read_toml(path) -> dict:
+    """Parse a TOML file; unreadable or invalid files raise :class:`ConfigError`."""
+    import tomllib
+
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(str(path), "toml", f"not valid TOML: {exc}") from None
+    except OSError as exc:
+        raise ConfigError(str(path), "file", f"cannot read: {exc.strerror}") from None
 
 
 def spec(
@@ -157,9 +178,7 @@ def build(cls: type, table: typing.Mapping[str, Any] | None, *, source: str = ""
     prefix = f"{section}." if section else ""
     for key in table:
         if key not in fields:
-            close = difflib.get_close_matches(key, list(fields), n=1)
-            hint = f" (did you mean '{close[0]}'?)" if close else f" (known: {', '.join(sorted(fields))})"
-            raise ConfigError(source, f"{prefix}{key}", f"unknown key{hint}")
+            raise unknown_key(source, f"{prefix}{key}", key, fields)
     kwargs = {}
     for name, f in fields.items():
         path = f"{prefix}{name}"

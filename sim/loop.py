@@ -175,12 +175,11 @@ def run_encounter(
                 bank_cmd = cmd.bank_rad if cmd.mode == "bank" else float("nan")
             if pipeline is not None and tick == next_capture:
                 own, intr = flight.own_state(), flight.intruder_state()
-                rows, new_decision, images = pipeline.process(t, own, intr, decision_info is not None, avoid_state.phase, bank_cmd)
+                rows, new_decision, images, truth = pipeline.process(t, own, intr, decision_info is not None, avoid_state.phase, bank_cmd)
                 frames_rows.extend(rows)
                 if video is not None:
                     video.write(images, rows, own)
                 if new_decision is not None and decision_info is None:
-                    truth = instantaneous_truth(t, own.pos_ned_m, own.vel_ned_mps, intr.pos_ned_m, intr.vel_ned_mps, plan.own_course_rad, span_m, height_m)
                     decision_info = _decision_dict(new_decision, t, truth)
                     pending.append((t + sensor_cfg.latency_s, new_decision))
                 jit = int(jitter_rng.integers(-sensor_cfg.jitter_ticks, sensor_cfg.jitter_ticks + 1)) if sensor_cfg.jitter_ticks else 0
@@ -348,6 +347,9 @@ class _Perception:
         self.rng = np.random.default_rng(streams["sensor"])
         plugins = scenario.section("plugins")
         self.timing = {"render": 0.0, "detect": 0.0, "estimate": 0.0}
+        from .meshes import load_geometry
+
+        self.vertices = load_geometry(scenario.intruder.aircraft).vertices_body_m
         if kind == "rendered":
             self.renderer = context.get_renderer(scenario)
             if plugins.detector:
@@ -358,10 +360,9 @@ class _Perception:
                 self.detector = Detector(scenario.section("detector"))
         else:
             from .analytic_sensor import AnalyticSensor
-            from .meshes import load_geometry
 
             model = scenario.section("analytic_sensor").resolved(scenario.source)
-            self.analytic = AnalyticSensor(self.rig, load_geometry(scenario.intruder.aircraft).vertices_body_m, model)
+            self.analytic = AnalyticSensor(self.rig, self.vertices, model)
         self.tracker = Tracker(scenario.section("tracker"), self.mounts)
         est_cfg = scenario.section("estimator")
         sr_cfg = scenario.section("size_ratio")
@@ -383,9 +384,6 @@ class _Perception:
         # A camera's window restarts after this long without a measurement (3 frames).
         self.max_gap_s = 3.5 / scenario.rates.camera_hz
         self.match_gate_rad = math.radians(1.0)
-        from .meshes import load_geometry
-
-        self.vertices = load_geometry(scenario.intruder.aircraft).vertices_body_m
         self.k_true = self.height_m / self.span_m
 
     def first_detection(self):
@@ -504,7 +502,7 @@ class _Perception:
                         crossing=bool(e.crossing),
                     )
             rows.append(row)
-        return rows, new_decision, images
+        return rows, new_decision, images, truth
 
 
 def _f(v) -> float:
@@ -523,30 +521,24 @@ def _open_video(path: Path, pipeline):
 
 def render_scenario_frame_cli(scenario: Scenario, t_s: float, camera: str, out: Path, seed: int | None = None, flown: bool = False) -> Path:
     """``encsim render``: one frame at ``t_s``, aircraft on their planned tracks (or flown)."""
-    import cv2
-
     from .cli import UserError
+    from .render import render_scenario_frame
 
-    ctx = EncounterContext()
-    renderer = ctx.get_renderer(scenario)
+    renderer = EncounterContext().get_renderer(scenario)
     if camera not in renderer.cameras:
         raise UserError(f"--camera: no camera {camera!r} (cameras: {', '.join(renderer.cameras)})")
     seed = scenario.seed if seed is None else seed
+    own = intr = None
     if flown:
         from .flight import Flight
 
-        plan = plan_encounter(scenario)
-        flight = Flight(scenario, _streams(seed)["flight"], plan)
+        flight = Flight(scenario, _streams(seed)["flight"], plan_encounter(scenario))
         for _ in range(int(round(t_s * scenario.rates.fdm_hz))):
             flight.step()
         own, intr = flight.own.state(), flight.intruder.state()
-    else:
-        from .render import states_at
-
-        own, intr = states_at(scenario, t_s)
-    img = renderer.render_frame(own, intr, camera, rng=np.random.default_rng(_streams(seed)["sensor"]))
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    if not cv2.imwrite(str(out), img):
-        raise UserError(f"--out: cannot write {out}")
-    return out
+    rng = np.random.default_rng(_streams(seed)["sensor"])
+    try:
+        render_scenario_frame(scenario, t_s, camera, out, own=own, intruder=intr, renderer=renderer, rng=rng)
+    except OSError as exc:
+        raise UserError(f"--out: {exc}") from None
+    return Path(out)

@@ -8,10 +8,11 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["write_run_outputs"]
+__all__ = ["write_run_outputs", "json_default"]
 
 
-def _json_default(o):
+def json_default(o):
+    """``json.dumps`` default for numpy scalars and arrays."""
     if isinstance(o, np.floating):
         return float(o)
     if isinstance(o, np.integer):
@@ -40,6 +41,6 @@ def write_run_outputs(result, out_dir: Path) -> Path:
     if result.frames is not None:
         write_table(result.frames, "frames.parquet")
     tmp = out / ".summary.json.tmp"
-    tmp.write_text(json.dumps(result.summary, indent=2, default=_json_default) + "\n")
+    tmp.write_text(json.dumps(result.summary, indent=2, default=json_default) + "\n")
     os.replace(tmp, out / "summary.json")
     return out

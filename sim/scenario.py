@@ -15,14 +15,13 @@ positive when the intruder is above).
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .config import ConfigError, build, spec
+from .config import ConfigError, build, read_toml, spec, unknown_key
 
 __all__ = [
     "GeometryConfig",
@@ -165,11 +164,7 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<dict>") -> Scenario
     known = _TOP_KEYS | set(_SECTIONS)
     for key in data:
         if key not in known:
-            import difflib
-
-            close = difflib.get_close_matches(key, sorted(known), n=1)
-            hint = f" (did you mean '{close[0]}'?)" if close else f" (known: {', '.join(sorted(known))})"
-            raise ConfigError(source, key, f"unknown key{hint}")
+            raise unknown_key(source, key, key, known)
     name = data.get("name", Path(source).stem)
     if not isinstance(name, str) or not name:
         raise ConfigError(source, "name", f"expected a non-empty string, got {name!r}")
@@ -228,14 +223,7 @@ def resolve_scenario_path(name_or_path: str | Path) -> Path:
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """Load and validate a scenario file (or a shipped scenario by name)."""
     path = resolve_scenario_path(name_or_path)
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(str(path), "toml", f"not valid TOML: {exc}") from None
-    except OSError as exc:
-        raise ConfigError(str(path), "file", f"cannot read: {exc.strerror}") from None
-    return scenario_from_dict(data, source=str(path))
+    return scenario_from_dict(read_toml(path), source=str(path))
 
 
 @dataclass(frozen=True)

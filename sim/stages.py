@@ -69,7 +69,8 @@ class ConfirmedDecisionRule:
 
         self.config = config
         self.n = config.confirm_frames
-        self._rule = DecisionRule(config.pair(), zero_side=config.zero_side)
+        self.pair = config.pair()
+        self._rule = DecisionRule(self.pair, zero_side=config.zero_side)
         self._recent: list = []
         self.decision = None
 
@@ -81,7 +82,7 @@ class ConfirmedDecisionRule:
 
         if self.decision is not None or est is None:
             return None
-        ok = math.isfinite(est.ttcpa_s) and 0.0 <= est.ttcpa_s < self.config.pair().ttcpa_s
+        ok = math.isfinite(est.ttcpa_s) and 0.0 <= est.ttcpa_s < self.pair.ttcpa_s
         if not ok:
             self._recent.clear()
             return None
