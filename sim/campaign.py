@@ -57,7 +57,8 @@ def code_version() -> str:
 
 
 def _part_stem(spec: RunSpec) -> str:
-    return f"run{spec.run_id:07d}_{'avoid' if spec.avoid else 'open'}"
+    stem = f"run{spec.run_id:07d}_{'avoid' if spec.avoid else 'open'}"
+    return f"{stem}_{spec.sensor}" if spec.multi_sensor else stem
 
 
 def _flatten(prefix: str, value: Any, out: dict) -> None:
@@ -74,7 +75,8 @@ def run_row(spec: RunSpec, summary: dict | None, status: str, attempts: int) -> 
     Only deterministic outcome fields are copied: wall-clock figures (``wall_s``,
     ``realtime_factor``) would make two identical campaigns differ, so they go to timing.json.
     """
-    row: dict[str, Any] = {"run_id": spec.run_id, "seed": spec.seed, "avoid": spec.avoid, "status": status, "attempts": attempts}
+    row: dict[str, Any] = {"run_id": spec.run_id, "seed": spec.seed, "avoid": spec.avoid, "status": status, "attempts": attempts,
+                           "sensor": spec.sensor or spec.scenario.section("sensor").kind}
     for k, v in spec.params.items():
         row[f"p_{k}"] = v
     if summary:
@@ -142,6 +144,7 @@ def _write_part(part_dir: Path, spec: RunSpec, row: dict, frames) -> None:
         ft = frames
         ft = ft.append_column("run_id", pa.array([spec.run_id] * ft.num_rows, pa.int64()))
         ft = ft.append_column("avoid", pa.array([spec.avoid] * ft.num_rows, pa.bool_()))
+        ft = ft.append_column("sensor", pa.array([spec.sensor or spec.scenario.section("sensor").kind] * ft.num_rows, pa.string()))
         tmp = part_dir / f".{stem}.frames.parquet.tmp"
         pq.write_table(ft, tmp)
         os.replace(tmp, part_dir / f"{stem}.frames.parquet")
@@ -163,7 +166,7 @@ def consolidate(out_dir: Path) -> tuple[int, int]:
 
     part_dir = out_dir / "parts"
     rows = [json.loads(p.read_text()) for p in sorted(part_dir.glob("*.run.json"))]
-    rows.sort(key=lambda r: (r["run_id"], r["avoid"]))
+    rows.sort(key=lambda r: (r["run_id"], r["avoid"], str(r.get("sensor"))))
     columns: list[str] = []
     for r in rows:
         for k in r:
@@ -181,9 +184,12 @@ def consolidate(out_dir: Path) -> tuple[int, int]:
     if frame_files:
         tables = [pq.read_table(f) for f in frame_files]
         ft = pa.concat_tables(tables, promote_options="default")
-        idx = np.lexsort((ft.column("t_s").to_numpy(), ft.column("avoid").to_numpy(), ft.column("run_id").to_numpy()))
+        keys = [ft.column("t_s").to_numpy(), ft.column("avoid").to_numpy()]
+        if "sensor" in ft.column_names:
+            keys.append(np.asarray(ft.column("sensor").to_pylist(), dtype=object).astype(str))
+        idx = np.lexsort(tuple(keys) + (ft.column("run_id").to_numpy(),))
         ft = ft.take(pa.array(idx))
-        lead = ["run_id", "avoid", "t_s"]
+        lead = ["run_id", "avoid"] + (["sensor"] if "sensor" in ft.column_names else []) + ["t_s"]
         ft = ft.select(lead + [c for c in ft.column_names if c not in lead])
         n_frames = ft.num_rows
         _atomic_parquet(ft, out_dir / "frames.parquet")

@@ -7,7 +7,8 @@ Example::
     base = "paper_close"          # a shipped scenario name, or a path relative to this file
     runs = 4
     root_seed = 7
-    sensor = "analytic"           # rendered | analytic | none
+    sensor = "analytic"           # rendered | analytic | none, or a list: each encounter
+                                  # flown with every sensor (same seed; agreement check)
     avoidance = "paired"          # off | on | paired (each encounter flown both ways, same seed)
     duration_s = 30.0             # optional override of the base scenario's duration
 
@@ -19,6 +20,9 @@ Example::
 Distributions: ``uniform`` (low, high), ``normal`` (mean, std, optional low/high clip),
 ``choice`` (values, optional weights), ``grid`` (values; grid parameters form a full
 factorial whose cells are cycled through by run index: run i takes cell i mod n_cells).
+
+With several sensors, ``[agreement]`` states the bands within which their rates must agree
+(:class:`AgreementBands`; the report checks them).
 """
 
 from __future__ import annotations
@@ -26,7 +30,7 @@ from __future__ import annotations
 import copy
 import itertools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -63,7 +67,7 @@ PARAM_ALIASES: dict[str, str] = {
 
 _INT_FIELDS = {"atmosphere.turbulence_severity", "sensor.jitter_ticks"}
 
-_TOP_KEYS = {"name", "description", "base", "runs", "root_seed", "sensor", "avoidance", "duration_s", "max_retries", "params", "scenario"}
+_TOP_KEYS = {"name", "description", "base", "runs", "root_seed", "sensor", "avoidance", "duration_s", "max_retries", "params", "scenario", "agreement"}
 
 
 @dataclass(frozen=True)
@@ -107,6 +111,10 @@ class RunSpec:
     params: dict[str, Any]
     scenario: Scenario
     avoid: bool
+    sensor: str = ""
+    #: True when the campaign flies every encounter with several sensors (the part files and
+    #: frames then carry the sensor's name).
+    multi_sensor: bool = False
 
 
 @dataclass(frozen=True)
@@ -118,11 +126,15 @@ class Campaign:
     base_data: dict[str, Any]
     runs: int
     root_seed: int
-    sensor: str
+    sensor: str  # the sensors joined by "+" (manifest)
     avoidance: str
     max_retries: int
     params: tuple[ParamDist, ...]
     raw: dict[str, Any] = field(default_factory=dict)
+    #: The sensors every encounter is flown with (same seed and parameters for each).
+    sensors: tuple[str, ...] = ()
+    #: Agreement bands between two sensors' rates (``[agreement]``, docs/analytic_sensor.md).
+    agreement: "AgreementBands | None" = None
 
     @property
     def grid(self) -> list[ParamDist]:
@@ -147,13 +159,16 @@ class Campaign:
                 if p.dist != "grid":
                     params[p.name] = p.sample(rng)
             seed = int(sim_seq.generate_state(1, dtype=np.uint32)[0])
-            scenario = self.scenario_for(params, seed, f"{self.source} (run {i})")
             modes = {"off": [False], "on": [True], "paired": [False, True]}[self.avoidance]
-            for avoid in modes:
-                specs.append(RunSpec(run_id=i, seed=seed, params=params, scenario=scenario, avoid=avoid))
+            sensors = self.sensors or (self.sensor,)
+            for sensor in sensors:
+                scenario = self.scenario_for(params, seed, f"{self.source} (run {i})", sensor=sensor)
+                for avoid in modes:
+                    specs.append(RunSpec(run_id=i, seed=seed, params=params, scenario=scenario, avoid=avoid,
+                                         sensor=sensor, multi_sensor=len(sensors) > 1))
         return specs
 
-    def scenario_for(self, params: dict[str, Any], seed: int, source: str) -> Scenario:
+    def scenario_for(self, params: dict[str, Any], seed: int, source: str, sensor: str | None = None) -> Scenario:
         data = copy.deepcopy(self.base_data)
         data["seed"] = seed
         data["name"] = f"{self.name}"
@@ -161,9 +176,46 @@ class Campaign:
             path = next(p.path for p in self.params if p.name == name)
             section, key = path.split(".", 1)
             data.setdefault(section, {})[key] = value
-        if "sensor" in data or self.sensor:
-            data.setdefault("sensor", {})["kind"] = self.sensor
+        kind = sensor or (self.sensors[0] if self.sensors else self.sensor)
+        if "sensor" in data or kind:
+            data.setdefault("sensor", {})["kind"] = kind
         return scenario_from_dict(data, source=source)
+
+
+@dataclass(frozen=True)
+class AgreementBands:
+    """``[agreement]``: when two sensors' rates for a Table 7 pair agree.
+
+    A rate (missed detections, false alarms) agrees when the two sensors' values differ by at
+    most ``rate_band + sigma_factor * SE``, SE being the standard error of the difference of
+    two binomial proportions with the campaign's counts; the mean warning times agree within
+    ``warning_band_s``. ``reference`` and ``candidate`` name the two sensors compared.
+    """
+
+    reference: str = "rendered"
+    candidate: str = "analytic"
+    rate_band: float = 0.10
+    sigma_factor: float = 2.0
+    warning_band_s: float = 1.0
+
+
+def _parse_agreement(source: str, table: Any) -> AgreementBands:
+    if not isinstance(table, dict):
+        raise ConfigError(source, "agreement", f"expected a table, got {table!r}")
+    known = {f.name for f in fields(AgreementBands)}
+    for k in table:
+        if k not in known:
+            raise unknown_key(source, f"agreement.{k}", k, known)
+    out = AgreementBands()
+    for k in ("reference", "candidate"):
+        if k in table and table[k] not in ("rendered", "analytic", "none"):
+            raise ConfigError(source, f"agreement.{k}", f"must be one of ['rendered', 'analytic', 'none'], got {table[k]!r}")
+    for k in ("rate_band", "sigma_factor", "warning_band_s"):
+        if k in table:
+            v = _num(source, f"agreement.{k}", table[k])
+            if v < 0:
+                raise ConfigError(source, f"agreement.{k}", f"must be >= 0, got {v}")
+    return replace(out, **table)
 
 
 def resolve_campaign_path(name_or_path: str | Path) -> Path:
@@ -268,9 +320,15 @@ def load_campaign(name_or_path: str | Path, *, runs: int | None = None, sensor: 
     _num(source, "root_seed", seed, integer=True)
     if seed < 0:
         raise ConfigError(source, "root_seed", f"must be a non-negative integer, got {seed}")
-    sensor_kind = sensor or data.get("sensor", "analytic")
-    if sensor_kind not in ("rendered", "analytic", "none"):
-        raise ConfigError(source, "sensor", f"must be one of ['rendered', 'analytic', 'none'], got {sensor_kind!r}")
+    sensor_value = sensor or data.get("sensor", "analytic")
+    sensors = tuple(sensor_value) if isinstance(sensor_value, list) else (sensor_value,)
+    if not sensors or len(set(sensors)) != len(sensors):
+        raise ConfigError(source, "sensor", f"expected a sensor or a list of different sensors, got {sensor_value!r}")
+    for kind in sensors:
+        if kind not in ("rendered", "analytic", "none"):
+            raise ConfigError(source, "sensor", f"must be one of ['rendered', 'analytic', 'none'] (or a list of them), got {kind!r}")
+    sensor_kind = "+".join(sensors)
+    agreement = _parse_agreement(source, data.get("agreement", {}))
     avoidance = data.get("avoidance", "off")
     if avoidance not in ("off", "on", "paired"):
         raise ConfigError(source, "avoidance", f"must be one of ['off', 'on', 'paired'], got {avoidance!r}")
@@ -297,6 +355,8 @@ def load_campaign(name_or_path: str | Path, *, runs: int | None = None, sensor: 
         max_retries=retries,
         params=params,
         raw=data,
+        sensors=sensors,
+        agreement=agreement,
     )
     # Validate every parameter against the scenario schema before any run starts: the extremes
     # of each distribution and every grid/choice value.

@@ -191,7 +191,7 @@ def _encounter_preview(tune_dir: Path, limit: int = 40) -> str:
             + _table(header, rows, left=len(header)))
 
 
-def _sensor_section(result_dir: Path, sensors: Sequence[str], summary: dict) -> str:
+def _sensor_section(result_dir: Path, sensors: Sequence[str], summary: dict, manifest: dict) -> str:
     s = summary["settings"]
     c = s["constraints"]
     constraints = TuneConstraints(max_missed_rate=c["max_missed_rate"], min_warning_s=c["min_warning_s"] or 0.0,
@@ -223,7 +223,41 @@ def _sensor_section(result_dir: Path, sensors: Sequence[str], summary: dict) -> 
     rows.append(rec_row)
     counts = ", ".join(f"{n}: {'error: ' + str(per[n]) if isinstance(per[n], Exception) else per[n].n_runs_used} encounters"
                        for n in sensors)
-    return "<h2>Per-sensor rates</h2><p>" + _e(counts) + "</p>" + _table(header, rows)
+    html = "<h2>Per-sensor rates</h2><p>" + _e(counts) + "</p>" + _table(header, rows)
+    return html + _agreement_section(result_dir, per, manifest)
+
+
+def _agreement_section(result_dir: Path, per: dict, manifest: dict) -> str:
+    """The agreement check of the two sensors against the campaign's bands (sim/agreement.py);
+    also written to report/agreement.json."""
+    from .agreement import agreement_summary
+    from .campaign_config import _parse_agreement
+
+    config = manifest.get("config") or {}
+    bands = _parse_agreement(str(result_dir / "manifest.json"), config.get("agreement", {}))
+    ag = agreement_summary(per, TABLE7_PAIRS, bands)
+    out = result_dir / "report"
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "agreement.json").write_text(json.dumps(ag, indent=2))
+    if ag["ok"] is None and not ag["pairs"]:
+        return f"<h2>Sensor agreement</h2><p class='note'>{_e(ag.get('reason', 'nothing to compare'))}.</p>"
+
+    def cell(x):
+        if x["difference"] is None:
+            return "-"
+        mark = "ok" if x["ok"] else "OUT"
+        return f"{x['reference']:.3f} / {x['candidate']:.3f} (Δ {x['difference']:+.3f}, band ±{x['band']:.3f}) {mark}"
+
+    rows = [[f"{r['table7_no']}: {r['pair']}", cell(r["missed_rate"]), cell(r["false_alarm_rate"]), cell(r["warning_mean_s"]),
+             "-" if r["ok"] is None else ("agree" if r["ok"] else "DISAGREE")] for r in ag["pairs"]]
+    verdict = ("agree" if ag["ok"] else "disagree") if ag["ok"] is not None else "not comparable"
+    cls = "" if ag["ok"] else " class='bad'"
+    text = (f"<p{cls}><b>{_e(bands.candidate)} against {_e(bands.reference)}: {ag['n_pairs_agree']} of {ag['n_pairs_checked']} "
+            f"Table 7 pairs agree ({verdict}).</b> A rate agrees within {bands.rate_band:g} + {bands.sigma_factor:g} SE (binomial "
+            f"standard error of the difference), the mean warning within {bands.warning_band_s:g} s "
+            f"(campaign [agreement]; docs/analytic_sensor.md). Cells: {_e(bands.reference)} / {_e(bands.candidate)}.</p>")
+    return ("<h2>Sensor agreement</h2>" + text
+            + _table(["pair", "missed rate", "false-alarm rate", "warning mean (s)", "verdict"], rows, left=5))
 
 
 def write_report(result_dir: str | Path) -> Path:
@@ -249,6 +283,7 @@ def write_report(result_dir: str | Path) -> Path:
 
     report_dir = result_dir / "report"
     report_dir.mkdir(parents=True, exist_ok=True)
+    (report_dir / "agreement.json").unlink(missing_ok=True)  # rewritten below for multi-sensor results
     figures = []
     for name, caption in _PLOTS:
         src = tune_dir / name
@@ -296,7 +331,7 @@ def write_report(result_dir: str | Path) -> Path:
         _table(["family"] + _PAIR_HEADER, _pair_rows(front[:30], first="family"), left=2),
     ]
     if sensors:
-        body.append(_sensor_section(result_dir, sensors, summary))
+        body.append(_sensor_section(result_dir, sensors, summary, manifest))
     body += ["<h2>Plots</h2>", "\n".join(figures) or "<p class='note'>No plots in tune/.</p>",
              "<h2>Flight-test style encounter table</h2>", _encounter_preview(tune_dir),
              "<h2>Estimation errors</h2>", _error_tables(summary.get("errors", []))]
@@ -339,6 +374,13 @@ def run_report(ns: argparse.Namespace) -> int:
         print(f"encsim report: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
         return 2
     print(f"report: {index}")
+    ag_path = index.parent / "agreement.json"
+    if ag_path.is_file():
+        ag = json.loads(ag_path.read_text())
+        if ag.get("ok") is not None:
+            b = ag["bands"]
+            print(f"agreement: {b['candidate']} against {b['reference']}: {ag['n_pairs_agree']} of {ag['n_pairs_checked']} Table 7 pairs "
+                  f"agree within the bands ({'agree' if ag['ok'] else 'DISAGREE'}); details in {ag_path}")
     return 0
 
 

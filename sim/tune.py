@@ -481,7 +481,13 @@ def load_tune_data(
     runs_path = result_dir / "runs.parquet"
     truth_col = _TRUTH_COLUMN[truth_metric]
     runs_required = list(_RUNS_REQUIRED) + [truth_col] + (["sensor"] if sensor is not None else [])
-    runs = read_checked_parquet(runs_path, runs_required)
+    runs = read_checked_parquet(runs_path, runs_required, ("sensor",))
+    if sensor is None and "sensor" in runs.column_names:
+        # A campaign flown with several sensors: tune on one of them, the highest rung by
+        # default (the report shows each side by side).
+        names = {s for s in column_as_numpy(runs, "sensor", runs_path, "str") if s is not None}
+        if len(names) > 1:
+            sensor = next((k for k in ("rendered", "analytic", "none") if k in names), sorted(names)[0])
     r_id = column_as_numpy(runs, "run_id", runs_path, "int")
     r_avoid = column_as_numpy(runs, "avoid", runs_path, "bool")
     r_status = column_as_numpy(runs, "status", runs_path, "str")
@@ -504,10 +510,12 @@ def load_tune_data(
     truth_m = r_truth[has_truth][order]
 
     frames_path = result_dir / "frames.parquet"
-    frames = read_checked_parquet(frames_path, _FRAMES_REQUIRED, _FRAMES_OPTIONAL + ("camera",))
+    frames = read_checked_parquet(frames_path, _FRAMES_REQUIRED, _FRAMES_OPTIONAL + ("camera", "sensor"))
     f_id = column_as_numpy(frames, "run_id", frames_path, "int")
     f_avoid = column_as_numpy(frames, "avoid", frames_path, "bool")
     in_mode = f_avoid == bool(avoid)
+    if sensor is not None and "sensor" in frames.column_names:
+        in_mode &= column_as_numpy(frames, "sensor", frames_path, "str") == sensor
     f_idx = np.searchsorted(run_id, f_id)
     if run_id.size:
         matched = in_mode & (run_id[np.minimum(f_idx, run_id.size - 1)] == f_id)

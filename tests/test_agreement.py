@@ -1,0 +1,101 @@
+"""Multi-sensor campaigns and the agreement check (sim/agreement.py, the report's section)."""
+
+from __future__ import annotations
+
+import json
+import math
+from types import SimpleNamespace
+
+import pyarrow.parquet as pq
+import pytest
+
+from sim.agreement import agreement_summary, rate_agreement
+from sim.campaign import run_campaign
+from sim.campaign_config import AgreementBands, load_campaign
+from sim.config import ConfigError
+
+BANDS = AgreementBands(rate_band=0.1, sigma_factor=2.0, warning_band_s=1.0)
+
+
+def test_rate_band_is_the_absolute_band_plus_binomial_standard_errors():
+    r = rate_agreement(0.5, 100, 0.7, 100, BANDS)
+    se = math.sqrt(0.25 / 100 + 0.21 / 100)
+    assert r["band"] == pytest.approx(0.1 + 2 * se)
+    assert r["difference"] == pytest.approx(0.2) and r["ok"] is True  # 0.2 <= 0.236
+    r = rate_agreement(0.5, 1000, 0.7, 1000, BANDS)
+    assert r["ok"] is False  # more encounters, a tighter band: 0.2 > 0.1 + 2 * 0.0214
+    assert rate_agreement(0.0, 0, 0.3, 10, BANDS)["ok"] is None  # undefined: no encounters of that kind
+
+
+def _pair(label, missed, n_pos, fa, n_neg, warn):
+    return SimpleNamespace(pair=SimpleNamespace(label=label), missed_rate=missed, n_positive=n_pos,
+                           false_alarm_rate=fa, n_negative=n_neg, warning_mean_s=warn)
+
+
+class _Result:
+    def __init__(self, rows, n):
+        self.rows, self.n_runs_used = rows, n
+
+    def find(self, pair):
+        return self.rows.get(pair)
+
+
+def test_summary_flags_the_pair_that_disagrees():
+    pairs = ("p1", "p2")
+    ref = _Result({"p1": _pair("p1", 0.2, 20, 0.1, 30, 5.0), "p2": _pair("p2", 0.2, 20, 0.1, 30, 5.0)}, 50)
+    cand = _Result({"p1": _pair("p1", 0.25, 20, 0.12, 30, 5.5), "p2": _pair("p2", 0.9, 20, 0.1, 30, 5.0)}, 50)
+    s = agreement_summary({"rendered": ref, "analytic": cand}, pairs, BANDS)
+    assert [p["ok"] for p in s["pairs"]] == [True, False]
+    assert s["ok"] is False and s["n_pairs_agree"] == 1 and s["n_pairs_checked"] == 2
+    cand.rows["p1"] = _pair("p1", 0.2, 20, 0.1, 30, 7.0)  # warning 2 s later: outside 1 s
+    assert agreement_summary({"rendered": ref, "analytic": cand}, ("p1",), BANDS)["pairs"][0]["warning_mean_s"]["ok"] is False
+    assert agreement_summary({"rendered": ref}, pairs, BANDS)["ok"] is None
+
+
+def _campaign(tmp_path, sensor='["rendered", "analytic"]', extra=""):
+    p = tmp_path / "both.toml"
+    p.write_text(
+        f'name = "both"\nbase = "paper_close"\nruns = 2\nroot_seed = 5\nsensor = {sensor}\navoidance = "off"\nduration_s = 6.0\n'
+        '[scenario.geometry]\ntime_to_cpa_s = 4.5\n'
+        '[params.side_offset_m]\ndist = "choice"\nvalues = [0.0, 40.0]\n' + extra
+    )
+    return p
+
+
+def test_bad_sensor_lists_and_bands_are_config_errors(tmp_path):
+    with pytest.raises(ConfigError, match="sensor"):
+        load_campaign(_campaign(tmp_path, sensor='["rendered", "rendered"]'))
+    with pytest.raises(ConfigError, match="sensor"):
+        load_campaign(_campaign(tmp_path, sensor='["rendered", "camera"]'))
+    with pytest.raises(ConfigError, match="agreement.rate_band"):
+        load_campaign(_campaign(tmp_path, extra="[agreement]\nrate_band = -1.0\n"))
+    with pytest.raises(ConfigError, match="agreement.rate_bnd"):
+        load_campaign(_campaign(tmp_path, extra="[agreement]\nrate_bnd = 0.1\n"))
+
+
+@pytest.mark.slow
+def test_a_campaign_flies_each_encounter_with_both_sensors_and_reports_agreement(tmp_path):
+    from sim.report import write_report
+    from sim.tune import load_tune_data
+
+    camp = load_campaign(_campaign(tmp_path))
+    specs = camp.run_specs()
+    assert [(s.run_id, s.sensor) for s in specs] == [(0, "rendered"), (0, "analytic"), (1, "rendered"), (1, "analytic")]
+    assert specs[0].seed == specs[1].seed and specs[0].params == specs[1].params
+    out = run_campaign(camp, tmp_path / "res", serial=True)
+    runs = pq.read_table(out.out_dir / "runs.parquet").to_pydict()
+    assert sorted(zip(runs["run_id"], runs["sensor"])) == [(0, "analytic"), (0, "rendered"), (1, "analytic"), (1, "rendered")]
+    assert set(runs["status"]) == {"ok"}
+    frames = pq.read_table(out.out_dir / "frames.parquet", columns=["run_id", "sensor"]).to_pydict()
+    assert set(frames["sensor"]) == {"rendered", "analytic"}
+    # Each sensor's tuning input holds only its own frames.
+    a = load_tune_data(out.out_dir, sensor="analytic")
+    r = load_tune_data(out.out_dir, sensor="rendered")
+    assert a.frame_t_s.size and r.frame_t_s.size
+    assert a.frame_t_s.size + r.frame_t_s.size == len(frames["sensor"])
+    assert load_tune_data(out.out_dir).sensor == "rendered"  # the default on a multi-sensor folder
+    index = write_report(out.out_dir)
+    html = index.read_text()
+    assert "Per-sensor rates" in html and "Sensor agreement" in html
+    ag = json.loads((index.parent / "agreement.json").read_text())
+    assert ag["bands"]["reference"] == "rendered" and len(ag["pairs"]) == 5
