@@ -37,34 +37,75 @@ __all__ = ["AnalyticSensorModel", "AnalyticSensor", "quantise_box", "detection_p
 class AnalyticSensorModel:
     """``[analytic_sensor]`` section: detection probability, noise and bias.
 
-    The defaults are the fit of ``encsim calibrate`` on rendered ``paper_close`` runs
-    (docs/analytic_sensor.md); ``model_file`` loads a fitted model instead (its values
-    replace the defaults, keys given here replace the file's).
+    The defaults are the fit of ``encsim calibrate`` to the shipped ``calibration`` campaign
+    (rendered paper_close-like runs; scenarios/models/analytic_sensor.toml,
+    docs/analytic_sensor.md); ``model_file`` loads another fitted model (its values replace
+    the defaults, keys given here replace the file's). The size tables hold the measured
+    minus quantised size against the quantised size: the detector's bias is not linear.
     """
 
     model_file: str | None = spec(None, doc="TOML or JSON written by `encsim calibrate`")
-    p50_size_px: float = spec(4.0, gt=0.0, le=100.0, doc="larger box side with 50% detection probability at the reference contrast")
-    p_scale_px: float = spec(0.8, gt=0.0, le=50.0, doc="logistic width of the detection probability")
-    p_max: float = spec(0.99, gt=0.0, le=1.0)
-    contrast_ref: float = spec(60.0, gt=0.0, le=255.0, doc="contrast (grey levels) at which p50_size_px holds")
-    contrast: float = spec(60.0, gt=0.0, le=255.0, doc="intruder contrast against the sky (grey levels)")
-    centroid_sigma_px: float = spec(0.25, ge=0.0, le=20.0)
-    size_sigma_px: float = spec(0.3, ge=0.0, le=20.0)
+    p50_size_px: float = spec(1.7117, gt=0.0, le=100.0, doc="larger box side with 50% detection probability at the reference contrast")
+    p_scale_px: float = spec(0.6729, gt=0.0, le=50.0, doc="logistic width of the detection probability")
+    p_max: float = spec(1.0, gt=0.0, le=1.0)
+    contrast_ref: float = spec(70.6923, gt=0.0, le=255.0, doc="contrast (grey levels) at which p50_size_px holds")
+    contrast: float = spec(70.6923, gt=0.0, le=255.0, doc="intruder contrast against the sky (grey levels)")
+    centroid_sigma_px: float = spec(0.2939, ge=0.0, le=20.0)
+    centroid_bias_x_px: float = spec(0.013, ge=-20.0, le=20.0, doc="mean detected minus true centroid, x (right)")
+    centroid_bias_y_px: float = spec(0.039, ge=-20.0, le=20.0, doc="mean detected minus true centroid, y (down)")
+    size_sigma_px: float = spec(0.5966, ge=0.0, le=20.0)
     size_gain_x: float = spec(1.0, gt=0.0, le=5.0)
     size_gain_y: float = spec(1.0, gt=0.0, le=5.0)
     size_bias_x_px: float = spec(0.0, ge=-20.0, le=20.0)
     size_bias_y_px: float = spec(0.0, ge=-20.0, le=20.0)
-    min_size_px: float = spec(1.0, ge=0.0, le=20.0, doc="no blob smaller than this survives the pipeline")
+    min_size_px: float = spec(1.0, ge=0.0, le=20.0, doc="a detected blob's measured sides are at least this")
+    size_nodes_px: tuple[float, ...] = spec((0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0, 16.0, 24.0, 32.0), ge=0.0, le=2000.0, doc="quantised sizes at which the size tables below hold (increasing)")
+    size_bias_x_table_px: tuple[float, ...] = spec((0.0, 0.0, 0.0, -0.4361, -0.9217, -1.16, -1.1539, -0.4391, -0.2678, -0.2841, -0.3701, -0.2914), ge=-50.0, le=50.0, doc="extra size bias in x at each node (interpolated; constant beyond the ends)")
+    size_bias_y_table_px: tuple[float, ...] = spec((0.5725, 0.3125, -0.0683, -0.2812, -0.4695, -0.2994, -0.0975, -0.1153, -0.1763, 0.0314, 0.0314, 0.0314), ge=-50.0, le=50.0, doc="extra size bias in y at each node")
+    size_sigma_table_px: tuple[float, ...] = spec((0.1031, 0.1218, 0.3091, 0.3847, 0.5536, 0.5988, 1.1254, 0.6173, 0.2838, 0.2277, 0.2151, 0.1569), ge=0.0, le=50.0, doc="size noise at each node (replaces size_sigma_px when given)")
+    sky_only: bool = spec(True, doc="no detection below the horizon line plus horizon_margin_px (the detector masks the ground)")
+    horizon_margin_px: float = spec(12.0, ge=-500.0, le=500.0, doc="the box centre must lie this far above the horizon line")
     edge_quantum_px: float = spec(
         0.25, ge=0.0, le=1.0,
         doc="box edges snap to this grid: 1 = whole pixels (pixel-centre coverage), smaller = the detector's sub-pixel edges, 0 = exact",
     )
+
+    def validate(self) -> None:
+        n = len(self.size_nodes_px)
+        for name in ("size_bias_x_table_px", "size_bias_y_table_px", "size_sigma_table_px"):
+            k = len(getattr(self, name))
+            if k not in (0, n) or (k and not n):
+                raise ValueError(f"{name}: expected {n} values, one per size node, got {k}")
+        if any(b <= a for a, b in zip(self.size_nodes_px, self.size_nodes_px[1:])):
+            raise ValueError("size_nodes_px: must be strictly increasing")
+
+    def size_model(self, qsx, qsy):
+        """Mean measured sizes and their noise sigmas for quantised box sizes (arrays or floats):
+        ``gain * S + bias`` plus the interpolated table bias; sigma from the table or constant."""
+        qsx, qsy = np.asarray(qsx, float), np.asarray(qsy, float)
+        mx = self.size_gain_x * qsx + self.size_bias_x_px
+        my = self.size_gain_y * qsy + self.size_bias_y_px
+        nodes = self.size_nodes_px
+        if nodes and self.size_bias_x_table_px:
+            mx = mx + np.interp(qsx, nodes, self.size_bias_x_table_px)
+        if nodes and self.size_bias_y_table_px:
+            my = my + np.interp(qsy, nodes, self.size_bias_y_table_px)
+        if nodes and self.size_sigma_table_px:
+            sx, sy = np.interp(qsx, nodes, self.size_sigma_table_px), np.interp(qsy, nodes, self.size_sigma_table_px)
+        else:
+            sx = sy = np.full(np.shape(qsx), self.size_sigma_px)
+        return mx, my, sx, sy
 
     def resolved(self, source: str = "") -> "AnalyticSensorModel":
         """This model with its ``model_file`` values applied under the explicit ones."""
         if not self.model_file:
             return self
         path = Path(self.model_file)
+        if not path.is_absolute() and not path.exists() and source:
+            # Relative to the scenario file that names it.
+            near = Path(source).parent / path
+            if near.exists():
+                path = near
         try:
             text = path.read_bytes()
             data = json.loads(text) if path.suffix == ".json" else tomllib.loads(text.decode())
@@ -132,7 +173,7 @@ class AnalyticSensor:
         """``{camera: FrameDetections}`` for one capture instant."""
         from detector.base import Detection, FrameDetections
 
-        from .camera import silhouette_box
+        from .camera import horizon_line, silhouette_box
 
         m = self.model
         out = {}
@@ -143,7 +184,12 @@ class AnalyticSensor:
             # Draw every random number every frame so streams do not shift with visibility.
             u_det, n_xy, n_s = rng.random(), rng.standard_normal(2), rng.standard_normal(2)
             dets = []
-            if box.in_front and box.in_image:
+            visible = box.in_front and box.in_image
+            if visible and m.sky_only and own is not None:
+                h = horizon_line(own, cam)
+                # Signed distance of the box centre above the line (sky side, a x + b y + c < 0).
+                visible = not h.valid or -(h.a * box.x_px + h.b * box.y_px + h.c) >= m.horizon_margin_px
+            if visible:
                 half_w, half_h = cam.width_px / 2.0, cam.height_px / 2.0
                 edges = (max(box.x_min_px, -half_w), min(box.x_max_px, half_w), max(box.y_min_px, -half_h), min(box.y_max_px, half_h))
                 q = quantise_box(*edges, quantum_px=m.edge_quantum_px)
@@ -151,25 +197,25 @@ class AnalyticSensor:
                     qx, qy, qsx, qsy = q
                     p = float(detection_probability(max(qsx, qsy), m.contrast, m))
                     if u_det < p:
-                        sx = m.size_gain_x * qsx + m.size_bias_x_px + m.size_sigma_px * n_s[0]
-                        sy = m.size_gain_y * qsy + m.size_bias_y_px + m.size_sigma_px * n_s[1]
-                        if sx >= m.min_size_px and sy >= m.min_size_px:
-                            x = qx + m.centroid_sigma_px * n_xy[0]
-                            y = qy + m.centroid_sigma_px * n_xy[1]
-                            dets.append(
-                                Detection(
-                                    t_s=t_s,
-                                    camera=name,
-                                    x_px=float(x),
-                                    y_px=float(y),
-                                    sx_px=float(sx),
-                                    sy_px=float(sy),
-                                    area_px=int(round(qsx * qsy * 0.35)),
-                                    contrast=float(m.contrast),
-                                    neighbourhood_var=0.0,
-                                    centroid_x_px=float(x),
-                                    centroid_y_px=float(y),
-                                )
+                        mx, my, sig_x, sig_y = m.size_model(qsx, qsy)
+                        sx = max(float(mx) + float(sig_x) * n_s[0], m.min_size_px)
+                        sy = max(float(my) + float(sig_y) * n_s[1], m.min_size_px)
+                        x = qx + m.centroid_bias_x_px + m.centroid_sigma_px * n_xy[0]
+                        y = qy + m.centroid_bias_y_px + m.centroid_sigma_px * n_xy[1]
+                        dets.append(
+                            Detection(
+                                t_s=t_s,
+                                camera=name,
+                                x_px=float(x),
+                                y_px=float(y),
+                                sx_px=float(sx),
+                                sy_px=float(sy),
+                                area_px=int(round(qsx * qsy * 0.35)),
+                                contrast=float(m.contrast),
+                                neighbourhood_var=0.0,
+                                centroid_x_px=float(x),
+                                centroid_y_px=float(y),
                             )
+                        )
             out[name] = FrameDetections(t_s=t_s, camera=name, detections=tuple(dets), rejected=(), horizon=None)
         return out

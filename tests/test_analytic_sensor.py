@@ -25,7 +25,9 @@ def test_whole_pixel_quantisation_counts_covered_pixel_centres():
 def test_noise_free_sensor_reproduces_the_projected_box():
     rig = CameraRig()
     verts = load_geometry("ultrastick").vertices_body_m
-    model = AnalyticSensorModel(centroid_sigma_px=0, size_sigma_px=0, p_max=1.0, edge_quantum_px=0.0)
+    model = AnalyticSensorModel(centroid_sigma_px=0, size_sigma_px=0, p_max=1.0, edge_quantum_px=0.0, centroid_bias_x_px=0.0,
+                                centroid_bias_y_px=0.0, size_nodes_px=(), size_bias_x_table_px=(), size_bias_y_table_px=(),
+                                size_sigma_table_px=())
     sensor = AnalyticSensor(rig, verts, model)
     own, intr = _state([0, 0, -100]), _state([120.0, 40.0, -104.0], psi=math.pi)
     out = sensor.observe(0.0, own, intr, np.random.default_rng(1))
@@ -52,3 +54,22 @@ def test_noise_is_reproducible_by_seed():
     b = sensor.observe(0.0, own, intr, np.random.default_rng(7))["right"].detections
     c = sensor.observe(0.0, own, intr, np.random.default_rng(8))["right"].detections
     assert a == b and a != c
+
+
+def test_no_detection_below_the_horizon_rule():
+    """The detector masks the ground (and a margin above the horizon); so does the model."""
+    rig = CameraRig()
+    verts = load_geometry("ultrastick").vertices_body_m
+    own = _state([0, 0, -100])
+    above, below = _state([120.0, 40.0, -104.0], psi=math.pi), _state([120.0, 40.0, -96.0], psi=math.pi)
+    sure = AnalyticSensorModel(p_max=1.0, p50_size_px=0.5, p_scale_px=0.01)
+    sensor = AnalyticSensor(rig, verts, sure)
+    assert sensor.observe(0.0, own, above, np.random.default_rng(1))["right"].detections
+    assert sensor.observe(0.0, own, below, np.random.default_rng(1))["right"].detections == ()
+    # 4 m above at 126 m is ~32 px above the horizon line: a 40 px margin hides it too.
+    from dataclasses import replace
+
+    wide = AnalyticSensor(rig, verts, replace(sure, horizon_margin_px=40.0))
+    assert wide.observe(0.0, own, above, np.random.default_rng(1))["right"].detections == ()
+    free = AnalyticSensor(rig, verts, replace(sure, sky_only=False))
+    assert free.observe(0.0, own, below, np.random.default_rng(1))["right"].detections
