@@ -9,7 +9,8 @@ threshold pair (sim/tune.py). Two rates agree when
 
 (the standard error of a difference of two binomial proportions, the counts being the true
 collisions for the missed rate and the other encounters for the false-alarm rate), and two
-mean warning times agree when they differ by at most ``warning_band_s``. The bands are the
+mean warning times agree when they differ by at most ``warning_band_s`` (compared only when
+each sensor declared at least ``min_declared`` true collisions). The bands are the
 campaign's ``[agreement]`` table (sim/campaign_config.py ``AgreementBands``).
 """
 
@@ -40,11 +41,13 @@ def pair_agreement(ref, cand, bands: AgreementBands) -> dict[str, Any]:
     missed = rate_agreement(ref.missed_rate, ref.n_positive, cand.missed_rate, cand.n_positive, bands)
     fa = rate_agreement(ref.false_alarm_rate, ref.n_negative, cand.false_alarm_rate, cand.n_negative, bands)
     w_ref, w_cand = ref.warning_mean_s, cand.warning_mean_s
-    if math.isfinite(w_ref) and math.isfinite(w_cand):
+    few = min(ref.n_declared_positive, cand.n_declared_positive) < bands.min_declared
+    if math.isfinite(w_ref) and math.isfinite(w_cand) and not few:
         warn = {"reference": w_ref, "candidate": w_cand, "difference": w_cand - w_ref, "band": bands.warning_band_s,
                 "ok": abs(w_cand - w_ref) <= bands.warning_band_s + 1e-12}
     else:
-        warn = {"reference": _num(w_ref), "candidate": _num(w_cand), "difference": None, "band": bands.warning_band_s, "ok": None}
+        warn = {"reference": _num(w_ref), "candidate": _num(w_cand), "difference": None, "band": bands.warning_band_s, "ok": None,
+                "note": f"fewer than {bands.min_declared} declared collisions" if few else "undefined"}
     checked = [x["ok"] for x in (missed, fa, warn) if x["ok"] is not None]
     return {"pair": ref.pair.label, "missed_rate": missed, "false_alarm_rate": fa, "warning_mean_s": warn,
             "ok": all(checked) if checked else None}

@@ -189,7 +189,9 @@ class AgreementBands:
     A rate (missed detections, false alarms) agrees when the two sensors' values differ by at
     most ``rate_band + sigma_factor * SE``, SE being the standard error of the difference of
     two binomial proportions with the campaign's counts; the mean warning times agree within
-    ``warning_band_s``. ``reference`` and ``candidate`` name the two sensors compared.
+    ``warning_band_s``, compared only when each sensor declared at least
+    ``min_declared`` true collisions (a mean of one or two warnings says nothing).
+    ``reference`` and ``candidate`` name the two sensors compared.
     """
 
     reference: str = "rendered"
@@ -197,6 +199,7 @@ class AgreementBands:
     rate_band: float = 0.10
     sigma_factor: float = 2.0
     warning_band_s: float = 1.0
+    min_declared: int = 5
 
 
 def _parse_agreement(source: str, table: Any) -> AgreementBands:
@@ -210,9 +213,9 @@ def _parse_agreement(source: str, table: Any) -> AgreementBands:
     for k in ("reference", "candidate"):
         if k in table and table[k] not in ("rendered", "analytic", "none"):
             raise ConfigError(source, f"agreement.{k}", f"must be one of ['rendered', 'analytic', 'none'], got {table[k]!r}")
-    for k in ("rate_band", "sigma_factor", "warning_band_s"):
+    for k in ("rate_band", "sigma_factor", "warning_band_s", "min_declared"):
         if k in table:
-            v = _num(source, f"agreement.{k}", table[k])
+            v = _num(source, f"agreement.{k}", table[k], integer=k == "min_declared")
             if v < 0:
                 raise ConfigError(source, f"agreement.{k}", f"must be >= 0, got {v}")
     return replace(out, **table)

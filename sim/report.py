@@ -244,7 +244,7 @@ def _agreement_section(result_dir: Path, per: dict, manifest: dict) -> str:
 
     def cell(x):
         if x["difference"] is None:
-            return "-"
+            return "- (" + x["note"] + ")" if x.get("note") else "-"
         mark = "ok" if x["ok"] else "OUT"
         return f"{x['reference']:.3f} / {x['candidate']:.3f} (Δ {x['difference']:+.3f}, band ±{x['band']:.3f}) {mark}"
 
@@ -254,7 +254,8 @@ def _agreement_section(result_dir: Path, per: dict, manifest: dict) -> str:
     cls = "" if ag["ok"] else " class='bad'"
     text = (f"<p{cls}><b>{_e(bands.candidate)} against {_e(bands.reference)}: {ag['n_pairs_agree']} of {ag['n_pairs_checked']} "
             f"Table 7 pairs agree ({verdict}).</b> A rate agrees within {bands.rate_band:g} + {bands.sigma_factor:g} SE (binomial "
-            f"standard error of the difference), the mean warning within {bands.warning_band_s:g} s "
+            f"standard error of the difference), the mean warning within {bands.warning_band_s:g} s when each "
+            f"sensor declared at least {bands.min_declared} true collisions "
             f"(campaign [agreement]; docs/analytic_sensor.md). Cells: {_e(bands.reference)} / {_e(bands.candidate)}.</p>")
     return ("<h2>Sensor agreement</h2>" + text
             + _table(["pair", "missed rate", "false-alarm rate", "warning mean (s)", "verdict"], rows, left=5))

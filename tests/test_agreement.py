@@ -27,9 +27,9 @@ def test_rate_band_is_the_absolute_band_plus_binomial_standard_errors():
     assert rate_agreement(0.0, 0, 0.3, 10, BANDS)["ok"] is None  # undefined: no encounters of that kind
 
 
-def _pair(label, missed, n_pos, fa, n_neg, warn):
+def _pair(label, missed, n_pos, fa, n_neg, warn, n_declared=10):
     return SimpleNamespace(pair=SimpleNamespace(label=label), missed_rate=missed, n_positive=n_pos,
-                           false_alarm_rate=fa, n_negative=n_neg, warning_mean_s=warn)
+                           false_alarm_rate=fa, n_negative=n_neg, warning_mean_s=warn, n_declared_positive=n_declared)
 
 
 class _Result:
@@ -50,6 +50,10 @@ def test_summary_flags_the_pair_that_disagrees():
     cand.rows["p1"] = _pair("p1", 0.2, 20, 0.1, 30, 7.0)  # warning 2 s later: outside 1 s
     assert agreement_summary({"rendered": ref, "analytic": cand}, ("p1",), BANDS)["pairs"][0]["warning_mean_s"]["ok"] is False
     assert agreement_summary({"rendered": ref}, pairs, BANDS)["ok"] is None
+    # Too few declared collisions: the warning times are not compared.
+    cand.rows["p1"] = _pair("p1", 0.2, 20, 0.1, 30, 7.0, n_declared=2)
+    w = agreement_summary({"rendered": ref, "analytic": cand}, ("p1",), BANDS)["pairs"][0]["warning_mean_s"]
+    assert w["ok"] is None and "fewer than 5" in w["note"]
 
 
 def _campaign(tmp_path, sensor='["rendered", "analytic"]', extra=""):
