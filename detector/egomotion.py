@@ -74,8 +74,8 @@ def compensate(det: Detection, euler_rad, track_course_rad: float, mounting, foc
         focal_px = mounting.focal_px
     m = rot_virtual_from_cam(euler_rad, track_course_rad, mounting)
     x, y, hx, hy = det.x_px, det.y_px, det.sx_px / 2.0, det.sy_px / 2.0
-    pts = np.array([[x, y], [x - hx, y], [x + hx, y], [x, y - hy], [x, y + hy]], dtype=float)
-    rays = np.column_stack([pts, np.full(len(pts), float(focal_px))]) @ m.T
+    f = float(focal_px)
+    rays = np.array([[x, y, f], [x - hx, y, f], [x + hx, y, f], [x, y - hy, f], [x, y + hy, f]], dtype=float) @ m.T
     with np.errstate(divide="ignore", invalid="ignore"):
         z = rays[:, 2]
         img = np.where(z[:, None] > 0, focal_px * rays[:, :2] / z[:, None], np.nan)
@@ -85,8 +85,8 @@ def compensate(det: Detection, euler_rad, track_course_rad: float, mounting, foc
         camera=det.camera,
         x_px=float(img[0, 0]),
         y_px=float(img[0, 1]),
-        sx_px=float(np.hypot(*(img[2] - img[1]))),
-        sy_px=float(np.hypot(*(img[4] - img[3]))),
+        sx_px=float(np.hypot(*(img[2] - img[1]).tolist())),
+        sy_px=float(np.hypot(*(img[4] - img[3]).tolist())),
         beta_c_rad=float(beta),
         track_id=det.track_id,
     )

@@ -135,8 +135,10 @@ class Tracker:
         (phi, theta, psi) radians at ``t_s``, or None (then directions are tracked in body
         axes)."""
         cfg = self.config
-        rot = self._frame_rot(euler_rad)
         dets = [d for d in _flatten(detections) if d.camera in self.cameras]
+        # The frame rotation is needed only to turn detections into directions (most frames
+        # of an encounter have none).
+        rot = self._frame_rot(euler_rad) if dets else None
         dirs = [self._direction(d, rot) for d in dets]
         pairs = []
         gated: dict[int, list[int]] = {}
@@ -196,6 +198,9 @@ class Tracker:
                 else:
                     survivors.append(tr)
         self.tracks = survivors
+        if not dets:
+            # Nothing to start or merge (no track was fed this frame).
+            return self._output(t_s, newly)
         # Two cameras see the same object in their overlap: directions closer than the gate
         # (as an angle) are one object.
         same_obj_cos = float(np.cos(cfg.gate_px / max(m.focal_px for m in self.cameras.values())))
@@ -224,6 +229,9 @@ class Tracker:
                 newly = tr.track_id if newly is None else newly
             self.tracks.append(tr)
         self._merge_duplicates(float(t_s), same_obj_cos)
+        return self._output(t_s, newly)
+
+    def _output(self, t_s: float, newly: int | None) -> TrackerFrame:
         confirmed = [tr for tr in self.tracks if tr.confirmed]
         confirmed.sort(key=lambda tr: (tr.confirmed_t_s, tr.track_id))
         primary = confirmed[0] if confirmed else None

@@ -52,14 +52,21 @@ __all__ = [
     "linear_laws",
     "estimate",
     "estimate_batch",
+    "estimate_window",
     "wrap_angle_rad",
 ]
 
 
 def wrap_angle_rad(angle_rad):
     """Wrap angles (radians, scalar or array) to (-pi, pi]."""
+    if type(angle_rad) is float or type(angle_rad) is np.float64:
+        # Python's float modulo is numpy's (fmod, then the divisor's sign): the same result.
+        return float(math.pi - (math.pi - angle_rad) % _TWO_PI)
     a = np.pi - np.mod(np.pi - np.asarray(angle_rad, dtype=float), 2.0 * np.pi)
     return a if np.ndim(a) else float(a)
+
+
+_TWO_PI = 2.0 * np.pi
 
 
 @dataclass(frozen=True)
@@ -231,13 +238,14 @@ class CpaEstimateBatch:
 
     def item(self, i: int) -> CpaEstimate:
         """The i-th window's estimate as a :class:`CpaEstimate` of Python floats."""
-        fit = LineFit(t_ref_s=float(self.t_s[i]), **{k: float(getattr(self, k)[i]) for k in _FIT_FIELDS})
+        # ndarray.item gives the Python float of an element (the same value as float(a[i])).
+        fit = LineFit(t_ref_s=float(self.t_s.item(i)), **{k: float(getattr(self, k).item(i)) for k in _FIT_FIELDS})
         return CpaEstimate(
-            **{k: float(getattr(self, k)[i]) for k in _SCALAR_FIELDS},
+            **{k: float(getattr(self, k).item(i)) for k in _SCALAR_FIELDS},
             crossing=bool(self.crossing[i]),
-            p1_cb=tuple(float(v) for v in self.p1_cb[i]),
-            p2_cb=tuple(float(v) for v in self.p2_cb[i]),
-            pm_cb=tuple(float(v) for v in self.pm_cb[i]),
+            p1_cb=tuple(self.p1_cb[i].tolist()),
+            p2_cb=tuple(self.p2_cb[i].tolist()),
+            pm_cb=tuple(self.pm_cb[i].tolist()),
             fit=fit,
             valid=bool(self.valid[i]),
         )
@@ -340,7 +348,13 @@ def estimate_batch(
     beta_c = _per_window("beta_c_rad", beta_c_rad, n)
     f = _per_window("f_px", f_px, n)
     k = _per_window("size_ratio", np.nan if size_ratio is None else size_ratio, n)
+    return _estimate_batch(t, x, y, sx, sy, beta_c, f, k, cfg)
 
+
+def _fit_lines(t, x, y, sx, sy, f):
+    """The laws' least-squares lines of (n, w) windows: ``(t_ref, inv_sxx, a, c, sigma, mean)``,
+    ``t_ref`` and ``inv_sxx`` (n,), the others (3n,) with rows L1 (first n), L2, L3."""
+    n, w = t.shape
     l1, l2, l3 = linear_laws(x, y, sx, sy, f[:, None])
 
     # Least squares against tau = t - t_ref (t_ref = last sample): c is the value at t_ref.
@@ -352,18 +366,27 @@ def estimate_batch(
     inv_sxx = 1.0 / sxx
     dof = w - 2
 
-    def fit(law):
-        mean = law.mean(axis=1)
-        dev = law - mean[:, None]
-        a = np.einsum("ij,ij->i", dtau, dev) * inv_sxx
-        c = mean - a * tau_mean
-        resid = dev - a[:, None] * dtau
-        sigma = np.sqrt(np.einsum("ij,ij->i", resid, resid) / dof)
-        return a, c, sigma, mean
+    # The three laws' lines in one pass: rows [L1; L2; L3] (3n, w), each row fitted alone
+    # (the same per-row sums as fitting the laws one by one).
+    law = np.concatenate((l1, l2, l3))
+    dtau3 = np.concatenate((dtau, dtau, dtau))
+    mean = law.mean(axis=1)
+    dev = law - mean[:, None]
+    a = np.einsum("ij,ij->i", dtau3, dev) * np.concatenate((inv_sxx, inv_sxx, inv_sxx))
+    c = mean - a * np.concatenate((tau_mean, tau_mean, tau_mean))
+    resid = dev - a[:, None] * dtau3
+    sigma = np.sqrt(np.einsum("ij,ij->i", resid, resid) / dof)
+    return t_ref, inv_sxx, a, c, sigma, mean
 
-    a1, c1, sigma1, _ = fit(l1)
-    a2, c2, sigma2, _ = fit(l2)
-    a3, c3, sigma3, l3_mean = fit(l3)
+
+def _estimate_batch(t, x, y, sx, sy, beta_c, f, k, cfg: EstimatorConfig) -> CpaEstimateBatch:
+    """:func:`estimate_batch` on checked (n, w) float arrays and per-window (n,) arrays."""
+    n = t.shape[0]
+    t_ref, inv_sxx, a, c, sigma, mean = _fit_lines(t, x, y, sx, sy, f)
+    a1, a2, a3 = a[:n], a[n : 2 * n], a[2 * n :]
+    c1, c2, c3 = c[:n], c[n : 2 * n], c[2 * n :]
+    sigma1, sigma2, sigma3 = sigma[:n], sigma[n : 2 * n], sigma[2 * n :]
+    l3_mean = mean[2 * n :]
 
     sb, cb = np.sin(beta_c), np.cos(beta_c)
     inv_f = 1.0 / f
@@ -513,9 +536,105 @@ def estimate(
         if np.any(arrays[name] <= 0):
             raise ValueError(f"{name}: sizes must be > 0")
     check_camera_args(beta_c_rad, f_px, size_ratio)
-    batch = estimate_batch(
-        *(arrays[k][None, :] for k in ("t_s", "x_px", "y_px", "sx_px", "sy_px")),
-        beta_c_rad, f_px, cfg, size_ratio,
+    cfg.validate()
+    return estimate_window(arrays["t_s"], arrays["x_px"], arrays["y_px"], arrays["sx_px"], arrays["sy_px"], beta_c_rad, f_px, cfg, size_ratio)
+
+
+def estimate_window(t_s, x_px, y_px, sx_px, sy_px, beta_c_rad: float, f_px: float, config: EstimatorConfig, size_ratio: float | None = None) -> CpaEstimate:
+    """:func:`estimate` of a window its caller has already checked (the streaming
+    estimators check each frame as it arrives): 1-D float arrays of one length >= 3, finite,
+    strictly increasing times, sizes > 0, valid camera arguments and a validated config.
+    The same result as :func:`estimate`, without repeating the checks."""
+    f = np.full(1, float(f_px))
+    t_ref, inv_sxx, a, c, sigma, mean = _fit_lines(t_s[None, :], x_px[None, :], y_px[None, :], sx_px[None, :], sy_px[None, :], f)
+    return _solve_window(
+        t_ref[0], inv_sxx[0], a[0], a[1], a[2], c[0], c[1], c[2], sigma[0], sigma[1], sigma[2], mean[2],
+        np.float64(beta_c_rad), f[0], np.float64(np.nan if size_ratio is None else size_ratio), config,
     )
-    return batch.item(0)
+
+
+def _solve_window(t_ref, inv_sxx, a1, a2, a3, c1, c2, c3, sigma1, sigma2, sigma3, l3_mean, beta_c, f, k, cfg: EstimatorConfig) -> CpaEstimate:
+    """Steps 3-5 of the module docstring for one window, on numpy float64 scalars.
+
+    The same operations, in the same order, as :func:`_estimate_batch` on its (n,) rows
+    (numpy's scalar arithmetic and ufuncs are its array arithmetic), so :func:`estimate`
+    equals :func:`estimate_batch` bit for bit (tests/test_estimator_oracle.py checks it);
+    without the array machinery, which costs several times the arithmetic for one window.
+    The two fitted-line dot products stay ``einsum`` calls, as in the batch code.
+    """
+    nan = np.float64(np.nan)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sb, cb = np.sin(beta_c), np.cos(beta_c)
+        inv_f = 1.0 / f
+        # P1, eqs 6-7 (see _estimate_batch).
+        dbeta_x = np.arctan2(-a2 * cb * inv_f - a1 * sb, -a2 * sb * inv_f + a1 * cb)
+        beta_p = beta_c + dbeta_x
+        m11, m12 = np.sin(beta_p) * inv_f, -a1
+        m21, m22 = np.cos(beta_p), -a2
+        det = m11 * m22 - m12 * m21
+        half_cpa_xx = (c1 * m22 - m12 * c2) / det
+        tc_x = (m11 * c2 - m21 * c1) / det
+        cpa_xx = 2.0 * half_cpa_xx
+        beta_x = np.float64(wrap_angle_rad(-dbeta_x + np.sign(cpa_xx) * (0.5 * np.pi)))
+        cpa_h_x = np.abs(cpa_xx)
+        valid = bool(np.isfinite(tc_x) and det != 0.0)
+        # Vertical rule.
+        tc_y = -c3 / a3
+        se_a3 = np.maximum(sigma3, cfg.l3_sigma_floor) * np.sqrt(inv_sxx)
+        t_stat = np.abs(a3) / se_a3
+        crossing = bool(np.isfinite(tc_y) and np.abs(tc_y) <= cfg.crossing_horizon_s and t_stat >= cfg.crossing_t_stat_min and valid)
+        # P2, eqs 9-10.
+        b1 = a1 * tc_y + c1
+        b2 = a2 * tc_y + c2
+        beta_py = np.arctan2(f * b1, b2)
+        cpa_xy = 2.0 * np.hypot(f * b1, b2)
+        beta_y = np.float64(wrap_angle_rad(-(beta_py - beta_c) + 0.5 * np.pi))
+        cpa_v_x = 2.0 * (c3 + a3 * tc_x) if crossing else 2.0 * l3_mean
+        sbx, cbx = np.sin(beta_x), np.cos(beta_x)
+        p1 = np.array([[sbx * cpa_h_x, cpa_v_x, cbx * cpa_h_x]])
+        p2 = (np.sin(beta_y) * cpa_xy, np.float64(0.0), np.cos(beta_y) * cpa_xy)
+        # Eqs 11-14 (see _estimate_batch).
+        dxc, dzc = 2.0 * a2, 2.0 * f * a1
+        d = np.array([[dxc * cb + dzc * sb, 2.0 * a3, -dxc * sb + dzc * cb]])
+        dd = np.einsum("ij,ij->i", d, d)[0]
+        t_m = -np.einsum("ij,ij->i", p1, d)[0] / dd if dd > 0.0 else np.float64(0.0)
+        p1, d = p1[0], d[0]
+        pm = (p1[0] + t_m * d[0], p1[1] + t_m * d[1], p1[2] + t_m * d[2])
+        p1 = (p1[0], p1[1], p1[2])
+        if not crossing:
+            t_m, pm, p2 = np.float64(0.0), p1, (nan, nan, nan)
+        if not valid:
+            tc_x, t_m, cpa_h_x, beta_x, cpa_v_x = nan, nan, nan, nan, nan
+            p1 = p2 = pm = (nan, nan, nan)
+        ttcpa = tc_x + t_m
+        cpa_v = pm[1]
+        cpa_v_h = cpa_v / k
+        beta_cpa = np.arctan2(pm[0], pm[2]) if crossing else beta_x
+        cpa_h = np.hypot(pm[0], pm[2])
+    fit = LineFit(t_ref_s=float(t_ref), a1=float(a1), c1=float(c1), a2=float(a2), c2=float(c2), a3=float(a3), c3=float(c3),
+                  sigma1=float(sigma1), sigma2=float(sigma2), sigma3=float(sigma3))
+    return CpaEstimate(
+        t_s=float(t_ref),
+        ttcpa_s=float(ttcpa),
+        t_cpa_s=float(t_ref + ttcpa),
+        cpa_h=float(cpa_h),
+        cpa_v=float(cpa_v),
+        cpa_v_h=float(cpa_v_h),
+        beta_cpa_rad=float(beta_cpa),
+        crossing=crossing,
+        tc_x_s=float(t_ref + tc_x),
+        ttcpa_x_s=float(tc_x),
+        cpa_h_x=float(cpa_h_x),
+        beta_cpa_x_rad=float(beta_x),
+        cpa_v_x=float(cpa_v_x),
+        tc_y_s=float(t_ref + tc_y),
+        cpa_h_y=float(cpa_xy) if crossing else math.nan,
+        beta_cpa_y_rad=float(beta_y) if crossing else math.nan,
+        a3_t_stat=float(t_stat),
+        p1_cb=tuple(float(v) for v in p1),
+        p2_cb=tuple(float(v) for v in p2),
+        pm_cb=tuple(float(v) for v in pm),
+        fit=fit,
+        valid=valid,
+    )
 

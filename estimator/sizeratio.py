@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .core import CpaEstimate, EstimatorConfig, check_camera_args, estimate, modified_image_parameters
+from .core import CpaEstimate, EstimatorConfig, check_camera_args, estimate_window, modified_image_parameters
 
 __all__ = ["SizeRatioConfig", "SizeRatioEstimator", "MeasuredSizeEstimator", "extend_vertical_size"]
 
@@ -148,7 +148,10 @@ class MeasuredSizeEstimator:
         if len(self._frames) < self.config.window_frames or not math.isfinite(k):
             return None
         arr = np.array(self._frames)
-        return estimate(
-            arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3], extend_vertical_size(arr[:, 4], k),
-            self.beta_c_rad, self.f_px, self.config, k,
-        )
+        sy_ext = extend_vertical_size(arr[:, 4], k)
+        # The frames were checked on push; the extended sizes get estimate()'s checks here.
+        if not np.isfinite(sy_ext).all():
+            raise ValueError("sy_px: contains non-finite values")
+        if not (sy_ext > 0).all():
+            raise ValueError("sy_px: sizes must be > 0")
+        return estimate_window(arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3], sy_ext, self.beta_c_rad, self.f_px, self.config, k)

@@ -7,7 +7,7 @@ from collections import deque
 
 import numpy as np
 
-from .core import CpaEstimate, EstimatorConfig, check_camera_args, estimate
+from .core import CpaEstimate, EstimatorConfig, check_camera_args, estimate_window
 
 __all__ = ["StreamingEstimator"]
 
@@ -63,7 +63,5 @@ class StreamingEstimator:
         if len(self._frames) < self.config.window_frames:
             return None
         arr = np.array(self._frames)
-        return estimate(
-            arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3], arr[:, 4],
-            self.beta_c_rad, self.f_px, self.config, self.size_ratio,
-        )
+        # Every frame was checked on push: the window needs no second check.
+        return estimate_window(arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3], arr[:, 4], self.beta_c_rad, self.f_px, self.config, self.size_ratio)

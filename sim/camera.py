@@ -19,13 +19,16 @@ Lens distortion (optional, radial, k1/k2) maps the normalised pinhole point ``(u
 
 from __future__ import annotations
 
+import functools
 import math
+import tomllib
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
 from .config import spec
-from .frames import rot_cam_from_ned, rot_ned_from_body
+from .frames import rot_cam_from_cb, rot_cam_from_ned, rot_cb_from_ned, rot_ned_from_body
 from .scenario import register_section
 from .state import AircraftState
 
@@ -35,6 +38,8 @@ __all__ = [
     "CameraPose",
     "HorizonLine",
     "SilhouetteBox",
+    "SilhouetteProjector",
+    "silhouette_vertices",
     "camera_pose",
     "project_ned",
     "project_cam_px",
@@ -44,6 +49,9 @@ __all__ = [
     "silhouette_box",
     "pixel_index_from_image",
     "image_from_pixel_index",
+    "EARTH_RADIUS_M",
+    "visible_horizon_dip_rad",
+    "distance_above_visible_horizon_px",
 ]
 
 
@@ -125,7 +133,19 @@ class CameraRig:
 
     @property
     def cameras(self) -> dict[str, CameraConfig]:
-        """The cameras by name, in rig order."""
+        """The cameras by name, in rig order (a new dict; the configs are frozen)."""
+        # Asked for at every frame (poses, horizons, boxes): built once per rig and reused
+        # while its fields are unchanged (the cache is not a field: eq, hash, repr, replace
+        # and asdict do not see it).
+        key = (tuple(self.names), tuple(self.yaw_deg), tuple(self.pitch_deg), tuple(self.roll_deg),
+               self.width_px, self.height_px, self.focal_px, self.cx_px, self.cy_px, self.k1, self.k2)
+        cached = self.__dict__.get("_cameras_cache")
+        if cached is None or cached[0] != key:
+            cached = (key, self._build_cameras())
+            object.__setattr__(self, "_cameras_cache", cached)
+        return dict(cached[1])
+
+    def _build_cameras(self) -> dict[str, CameraConfig]:
         return {
             name: CameraConfig(
                 name=name,
@@ -224,7 +244,9 @@ def image_from_pixel_index(colrow: np.ndarray, cam: CameraConfig) -> np.ndarray:
 
 @dataclass(frozen=True)
 class HorizonLine:
-    """The true (flat-earth, infinitely distant) horizon in a distortion-free image.
+    """The geometric horizon (the horizontal directions, flat-earth horizon at infinity) in a
+    distortion-free image. The visible horizon of the rendered spherical earth lies below it
+    by the dip (:func:`visible_horizon_dip_rad`, :func:`distance_above_visible_horizon_px`).
 
     The line is ``a x + b y + c = 0`` in image coordinates relative to the principal point
     (pixels), with ``a^2 + b^2 = 1``; the sky is where ``a x + b y + c < 0``.
@@ -254,6 +276,10 @@ class HorizonLine:
         return self.signed_distance_px(cols[None, :], rows[:, None]) < 0.0
 
 
+_DOWN_NED = np.array([0.0, 0.0, 1.0])
+_DOWN_NED.flags.writeable = False
+
+
 def horizon_line(own: AircraftState, cam: CameraConfig) -> HorizonLine:
     """The horizon in the image from the own attitude and the camera mounting.
 
@@ -261,14 +287,82 @@ def horizon_line(own: AircraftState, cam: CameraConfig) -> HorizonLine:
     ``d_cam . p_cam = 0`` where ``d_cam`` is NED down in camera axes, i.e. the image line
     ``d_x x + d_y y + d_z f = 0``. Ignores lens distortion (the line is curved then).
     """
-    d = camera_pose(own, cam).rot_cam_from_ned @ np.array([0.0, 0.0, 1.0])
+    phi, theta, psi = (float(a) for a in own.euler_rad)
+    # A frame asks for each camera's horizon more than once (the sensor's sky test, the log):
+    # the last few are kept (HorizonLine is immutable).
+    return _horizon_line(phi, theta, psi, cam.yaw_deg, cam.pitch_deg, cam.roll_deg, cam.focal_px)
+
+
+@functools.lru_cache(maxsize=16)
+def _horizon_line(phi: float, theta: float, psi: float, yaw_deg: float, pitch_deg: float, roll_deg: float, focal_px: float) -> HorizonLine:
+    rot = rot_cam_from_ned(phi, theta, psi, math.radians(yaw_deg), math.radians(pitch_deg), math.radians(roll_deg))  # = camera_pose's
+    d = rot @ _DOWN_NED
     n = math.hypot(d[0], d[1])
     if n < 1e-12:
         return HorizonLine(0.0, 1.0, 0.0, 0.0, valid=False)
-    a, b, c = d[0] / n, d[1] / n, d[2] * cam.focal_px / n
+    a, b, c = d[0] / n, d[1] / n, d[2] * focal_px / n
     # Direction along the line: (b, -a) or (-b, a); pick the one with +x.
     tx, ty = (b, -a) if b >= 0 else (-b, a)
     return HorizonLine(float(a), float(b), float(c), float(math.atan2(ty, tx)), valid=True)
+
+
+#: Mean earth radius (IUGG), m: the rendered ground is a sphere of this radius (sim/scene.py).
+EARTH_RADIUS_M = 6371000.0
+
+
+def visible_horizon_dip_rad(altitude_m: float) -> float:
+    """Dip of the visible horizon below the horizontal seen from ``altitude_m`` above a
+    spherical earth of radius ``EARTH_RADIUS_M``: arccos(R / (R + h)) ~ sqrt(2 h / R)
+    (6.14 mrad = 0.35 deg at 120 m, 12.5 mrad at 500 m). Heights below zero count as zero."""
+    h = max(float(altitude_m), 0.0)
+    # arccos near 1 loses digits; atan of the tangent's slope is the same angle, exactly:
+    # tan(dip) = sqrt((R + h)^2 - R^2) / R.
+    return math.atan2(math.sqrt(h * (2.0 * EARTH_RADIUS_M + h)), EARTH_RADIUS_M)
+
+
+def distance_above_visible_horizon_px(own: AircraftState, cam: CameraConfig, x_px, y_px):
+    """Signed distance (pixels, positive on the sky side) of image points ``(x_px, y_px)``
+    (relative to the principal point, pinhole; scalars or arrays) from the visible, dipped
+    horizon of the rendered spherical earth.
+
+    Altitude: the camera sits at the own CG, and its height is ``own.height_m`` =
+    ``-own.pos_ned_m[2]``, the height above the terrain (NED z = 0 is the terrain surface at
+    the encounter origin: sim/state.py), which is also where the renderer puts the top of its
+    spherical ground (sim/scene.py). The scenario's ``terrain_altitude_m`` (above sea level)
+    does not enter: only the height above the local terrain sets the dip.
+
+    The visible horizon is the image of the rays at depression ``dip`` =
+    :func:`visible_horizon_dip_rad`: with ``d`` the NED down axis in camera axes and
+    ``p = (x, y, f)``, the curve ``F(x, y) = sin(dip) |p| - d . p = 0``, F > 0 on the sky side
+    (a ray's elevation is above -dip exactly when F > 0: the sign is exact). The distance is
+    the first-order one, ``F / |grad F|``: exact on the curve, with an error of second order in
+    the distance from it (measured against the exact distance: below 0.01 px within 20 px of
+    the horizon, below 0.06 px within 100 px up to 500 m, 0.1 px at 3000 m). With dip = 0 it
+    is exactly ``-horizon_line(own, cam).signed_distance_px(x_px, y_px)``.
+
+    To first order in the dip this is the geometric line :func:`horizon_line` moved towards the
+    ground along its normal by ``sin(dip) |p| / hypot(d_x, d_y)``, i.e. ``f tan(dip)`` at the
+    foot of the principal point for a camera with a level optical axis; the shift grows away
+    from the principal point with |p| / f (the dipped horizon is a conic, not a line): at the
+    side edges of the 1280 px image by 16 % (7.1 px instead of 6.1 px at 120 m), which is
+    where a head-on intruder appears in the +-30 deg cameras. The simpler constant shift
+    ``f tan(dip)`` is therefore not used.
+    """
+    h = -float(np.asarray(own.pos_ned_m, dtype=float)[2])
+    s = math.sin(visible_horizon_dip_rad(h))
+    phi, theta, psi = (float(a) for a in own.euler_rad)
+    d = rot_cam_from_ned(phi, theta, psi, math.radians(cam.yaw_deg), math.radians(cam.pitch_deg), math.radians(cam.roll_deg)) @ _DOWN_NED
+    x = np.asarray(x_px, dtype=float)
+    y = np.asarray(y_px, dtype=float)
+    f = float(cam.focal_px)
+    norm_p = np.sqrt(x * x + y * y + f * f)
+    big_f = s * norm_p - (d[0] * x + d[1] * y + d[2] * f)
+    gx = s * x / norm_p - d[0]
+    gy = s * y / norm_p - d[1]
+    g = np.hypot(gx, gy)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = np.where(g > 1e-12, big_f / np.where(g > 1e-12, g, 1.0), np.copysign(np.inf, big_f))
+    return float(out) if out.ndim == 0 else out
 
 
 @dataclass(frozen=True)
@@ -329,3 +423,134 @@ def silhouette_box(own: AircraftState, intruder: AircraftState, vertices_body_m:
         in_front=True,
         in_image=in_image,
     )
+
+
+class SilhouetteProjector:
+    """:func:`silhouette_box` of one intruder mesh in every camera of a rig, per frame.
+
+    Gives the same boxes as calling :func:`silhouette_box` camera by camera (the same
+    operations on the same operands), with the per-frame work done once: the intruder's
+    posed vertices, the own attitude rotation, and each camera's mounting rotation (fixed,
+    computed here once). ``vertices_body_m``: (N, 3) body-axes vertices; ``cameras``: the
+    :class:`CameraConfig` by name (e.g. ``CameraRig().cameras``).
+    """
+
+    def __init__(self, vertices_body_m: np.ndarray, cameras: dict[str, CameraConfig]):
+        self.vertices = np.ascontiguousarray(vertices_body_m, dtype=float)
+        self.cameras = dict(cameras)
+        self._mount = {
+            n: rot_cam_from_cb(math.radians(c.yaw_deg), math.radians(c.pitch_deg), math.radians(c.roll_deg)) for n, c in self.cameras.items()
+        }
+        # Image extent in image coordinates (see silhouette_box), and whether it distorts.
+        self._limits = {n: (-c.cx - 0.5, c.width_px - 0.5 - c.cx, -c.cy - 0.5, c.height_px - 0.5 - c.cy, c.has_distortion) for n, c in self.cameras.items()}
+        # One focal length and no distortion (a CameraRig's cameras): all cameras in one product.
+        focals = {c.focal_px for c in self.cameras.values()}
+        plain = not any(c.has_distortion for c in self.cameras.values())
+        self._shared_focal = next(iter(focals)) if plain and len(focals) == 1 else None
+
+    def boxes(self, own: AircraftState, intruder: AircraftState, names=None) -> dict[str, SilhouetteBox]:
+        """``{camera: SilhouetteBox}`` for the cameras ``names`` (default: all, rig order)."""
+        names = list(self.cameras) if names is None else list(names)
+        r_cb = rot_cb_from_ned(*np.asarray(own.euler_rad, dtype=float).tolist())
+        rot_i = rot_ned_from_body(*np.asarray(intruder.euler_rad, dtype=float).tolist())
+        pos_o = np.asarray(own.pos_ned_m, dtype=float)
+        pos_i = np.asarray(intruder.pos_ned_m, dtype=float)
+        rel = (self.vertices @ rot_i.T + pos_i) - pos_o
+        d = pos_i - pos_o
+        rng_m = math.sqrt(float(d @ d))  # = np.linalg.norm(d)
+        rots = [(self._mount[n] @ r_cb).T for n in names]
+        k = len(names)
+        if k > 1 and self._shared_focal is not None:
+            # All cameras in one product: (N, 3) @ (3, 3k), the same per-camera values.
+            p_cam = (rel @ np.concatenate(rots, axis=1)).reshape(len(rel), k, 3)
+            z = p_cam[:, :, 2]
+            if not (z <= 1e-6).any():
+                xy = self._shared_focal * (p_cam[:, :, :2] / z[:, :, None])
+                lo, hi = xy.min(axis=0).tolist(), xy.max(axis=0).tolist()
+                return {n: self._box(n, lo[i], hi[i], rng_m) for i, n in enumerate(names)}
+        out = {}
+        for n, rot in zip(names, rots):
+            p_cam = rel @ rot
+            z = p_cam[:, 2]
+            if (z <= 1e-6).any():
+                nan = float("nan")
+                out[n] = SilhouetteBox(nan, nan, nan, nan, nan, nan, nan, nan, rng_m, False, False)
+                continue
+            if self._limits[n][4]:
+                xy = project_cam_px(p_cam, self.cameras[n])
+            else:
+                xy = self.cameras[n].focal_px * (p_cam[:, :2] / z[:, None])
+            out[n] = self._box(n, xy.min(axis=0).tolist(), xy.max(axis=0).tolist(), rng_m)
+        return out
+
+    def _box(self, name: str, lo, hi, rng_m: float) -> SilhouetteBox:
+        (x0, y0), (x1, y1) = lo, hi
+        lo_x, hi_x, lo_y, hi_y, _ = self._limits[name]
+        return SilhouetteBox(
+            x_px=0.5 * (x0 + x1),
+            y_px=0.5 * (y0 + y1),
+            sx_px=x1 - x0,
+            sy_px=y1 - y0,
+            x_min_px=x0,
+            x_max_px=x1,
+            y_min_px=y0,
+            y_max_px=y1,
+            range_m=rng_m,
+            in_front=True,
+            in_image=x1 >= lo_x and x0 <= hi_x and y1 >= lo_y and y0 <= hi_y,
+        )
+
+
+#: Sections of a ``cylinder_x`` part: sim/meshes.py builds it with the same number.
+_CYLINDER_SECTIONS = 16
+_AIRCRAFT_DIR = Path(__file__).resolve().parent.parent / "aircraft"
+
+
+@functools.lru_cache(maxsize=None)
+def silhouette_vertices(name: str, aircraft_dir: str | None = None) -> np.ndarray:
+    """Body-axes vertices (m, read-only (N, 3)) of an airframe's rendering geometry
+    ``aircraft/<name>/geometry.toml``, for :func:`silhouette_box`: the corners of its box
+    parts and the rims of its cylinders, the vertices of the mesh sim/meshes.py builds (to
+    rounding) less the cylinders' cap centres, so the projected bounding box is the same.
+
+    Read without building the trimesh mesh: trimesh's import is most of a process's first
+    analytic encounter. Raises ``ValueError`` naming the file, as sim/meshes.py does, when
+    the parts do not reproduce the declared ``span_m`` and ``height_m``.
+    """
+    path = Path(aircraft_dir or _AIRCRAFT_DIR) / name / "geometry.toml"
+    with open(path, "rb") as fh:
+        data = tomllib.load(fh)
+    parts = data.get("part", [])
+    if not parts:
+        raise ValueError(f"{path}: no [[part]] tables")
+    theta = np.linspace(0.0, 2.0 * np.pi, _CYLINDER_SECTIONS + 1)[:-1]
+    corners = np.array([[i, j, k] for i in (-0.5, 0.5) for j in (-0.5, 0.5) for k in (-0.5, 0.5)])
+    pts = []
+    for part in parts:
+        kind, pname = part.get("kind"), part.get("name", "?")
+        center = np.asarray(part.get("center_m", (0.0, 0.0, 0.0)), dtype=float)
+        if center.shape != (3,):
+            raise ValueError(f"{path}: part '{pname}': center_m must have 3 numbers")
+        if kind == "box":
+            size = np.asarray(part["size_m"], dtype=float)
+            if size.shape != (3,) or np.any(size <= 0):
+                raise ValueError(f"{path}: part '{pname}': size_m must be 3 positive numbers")
+            pts.append(corners * size + center)
+        elif kind == "cylinder_x":
+            radius, length = float(part["radius_m"]), float(part["length_m"])
+            if radius <= 0 or length <= 0:
+                raise ValueError(f"{path}: part '{pname}': radius_m and length_m must be > 0")
+            # The mesh's cylinder along z (rim (r cos t, r sin t, +-L/2)) turned onto body x
+            # by +90 deg about y: (x, y, z) -> (z, y, -x).
+            for end in (-0.5 * length, 0.5 * length):
+                pts.append(np.column_stack([np.full(len(theta), end), radius * np.sin(theta), -radius * np.cos(theta)]) + center)
+        else:
+            raise ValueError(f"{path}: part '{pname}': unknown kind {kind!r} (known: box, cylinder_x)")
+    v = np.ascontiguousarray(np.concatenate(pts))
+    ext = v.max(axis=0) - v.min(axis=0)
+    span, height = float(data["span_m"]), float(data["height_m"])
+    for label, want, got in (("span_m", span, ext[1]), ("height_m", height, ext[2])):
+        if abs(got - want) > 1e-9 * want + 1e-12:
+            raise ValueError(f"{path}: {label} = {want} but the parts give {got:.6f} m")
+    v.flags.writeable = False
+    return v

@@ -264,6 +264,19 @@ class Aircraft:
         self._set_nodes = [pm.get_node(p) for p in ("fcs/elevator-cmd-norm", "fcs/aileron-cmd-norm", "fcs/rudder-cmd-norm")]
         self._thr_nodes = [pm.get_node(f"fcs/throttle-cmd-norm[{i}]") for i in range(self._n_engines)]
         self._contact = pm.get_node("gear/wow") if pm.hasNode("gear/wow") else None
+        # Hot-path caches: bound property getters/setters and the flat-earth constants of
+        # geodetic_to_ned (the same values it computes, so raw() is bit-identical to it).
+        self._getters = [n.get_double_value for n in self._nodes]
+        self._setters = [n.set_double_value for n in self._set_nodes]
+        self._thr_setters = [n.set_double_value for n in self._thr_nodes]
+        self._run = fdm.run
+        lat0, lon0 = math.radians(self.ref[0]), math.radians(self.ref[1])
+        rm, rn = _radii(lat0)
+        self._geo = (lat0, lon0, rm, rn, math.cos(lat0))
+        # raw() of the current tick, reused until the next step or control change (the
+        # loop, the autopilot, the recorder and the divergence check read the same tick).
+        self._raw: list[float] | None = None
+        self._raw_tick = -1
         self._ready = True
 
     def _set_turbulence(self, atmosphere: AtmosphereConfig | None) -> None:
@@ -283,33 +296,58 @@ class Aircraft:
 
     def step(self) -> None:
         """Advance one FDM tick."""
-        self.fdm.run()
+        self._run()
         self.tick += 1
+
+    def invalidate(self) -> None:
+        """Forget the cached state of this tick: call after writing JSBSim properties
+        directly (``aircraft.fdm[...] = ...``) between two steps."""
+        self._raw_tick = -1
 
     def set_controls(self, elevator_norm: float | None = None, aileron_norm: float | None = None, rudder_norm: float | None = None, throttle_norm: float | None = None) -> None:
         """Set the normalised JSBSim commands (None leaves one unchanged); throttle on all engines."""
-        for node, v in zip(self._set_nodes, (elevator_norm, aileron_norm, rudder_norm)):
+        self._raw_tick = -1
+        for setter, v in zip(self._setters, (elevator_norm, aileron_norm, rudder_norm)):
             if v is not None:
-                node.set_double_value(float(v))
+                setter(float(v))
         if throttle_norm is not None:
-            for node in self._thr_nodes:
-                node.set_double_value(float(throttle_norm))
+            for setter in self._thr_setters:
+                setter(float(throttle_norm))
 
     def apply(self, cmd: ControlCommand) -> None:
         """Set the commands of an autopilot output."""
         self.set_controls(cmd.elevator_norm, cmd.aileron_norm, cmd.rudder_norm, cmd.throttle_norm)
 
+    def apply_values(self, cmd: tuple[float, float, float, float]) -> None:
+        """Set (elevator, aileron, rudder, throttle), all given (the flight's hot path)."""
+        self._raw_tick = -1
+        s = self._setters
+        s[0](cmd[0])
+        s[1](cmd[1])
+        s[2](cmd[2])
+        for setter in self._thr_setters:
+            setter(cmd[3])
+
+    def _raw_cached(self) -> list[float]:
+        """raw() of this tick, shared: read-only for the caller."""
+        if self._raw_tick != self.tick:
+            v = [g() for g in self._getters]
+            h = v[2]
+            lat0, lon0, rm, rn, clat0 = self._geo
+            # geodetic_to_ned(v[0], v[1], h, *self.ref), inlined with its constants.
+            self._raw = [(v[0] - lat0) * (rm + h), (v[1] - lon0) * (rn + h) * clat0, self.terrain_altitude_m - h,
+                         v[3] * FT, v[4] * FT, v[5] * FT, v[6], v[7], v[8], v[9], v[10], v[11], v[12] * FT, v[13], v[14], v[15], v[16], v[17], v[18]]
+            self._raw_tick = self.tick
+        return self._raw
+
     def raw(self) -> list[float]:
         """The state as a flat list of floats (SI, NED relative to the origin), in the order
         pos NED (3), vel NED (3), euler (3), body rates (3), airspeed, alpha, beta, controls (4)."""
-        v = [n.get_double_value() for n in self._nodes]
-        h = v[2]
-        north, east = geodetic_to_ned(v[0], v[1], h, *self.ref)
-        return [north, east, self.terrain_altitude_m - h, v[3] * FT, v[4] * FT, v[5] * FT, v[6], v[7], v[8], v[9], v[10], v[11], v[12] * FT, v[13], v[14], v[15], v[16], v[17], v[18]]
+        return list(self._raw_cached())
 
     def state(self) -> AircraftState:
         """The current :class:`AircraftState`."""
-        r = self.raw()
+        r = self._raw_cached()
         return AircraftState(
             t_s=self.t_s,
             pos_ned_m=np.array(r[0:3]),
@@ -324,8 +362,8 @@ class Aircraft:
 
     def diverged_reason(self) -> str | None:
         """None while flying normally, else ``"nan"``, ``"ground"`` or ``"stall"``."""
-        r = self.raw()
-        if not all(math.isfinite(x) for x in r):
+        r = self._raw_cached()
+        if not all(map(math.isfinite, r)):
             return "nan"
         if -r[2] < self.GROUND_HEIGHT_M or (self._contact is not None and self._contact.get_double_value() > 0.5):
             return "ground"
@@ -432,11 +470,14 @@ class Flight:
 
     def step(self) -> None:
         """One FDM tick of both aircraft; the autopilots act first on control ticks."""
+        own, intr = self.own, self.intruder
         if self.tick % self.control_ticks == 0:
-            self.own.apply(self.own_autopilot.update(self.own.state()))
-            self.intruder.apply(self.intruder_autopilot.update(self.intruder.state()))
-        self.own.step()
-        self.intruder.step()
+            own.apply_values(self.own_autopilot.update_raw(own._raw_cached()))
+            intr.apply_values(self.intruder_autopilot.update_raw(intr._raw_cached()))
+        own._run()
+        own.tick += 1
+        intr._run()
+        intr.tick += 1
         self.tick += 1
 
     def diverged_reason(self) -> str | None:
@@ -476,8 +517,8 @@ def fly_open_loop(
     own, intr = flight.own, flight.intruder
     for tick in range(n_ticks + 1):
         if tick % record_every == 0:
-            rows[0, k] = own.raw()
-            rows[1, k] = intr.raw()
+            rows[0, k] = own._raw_cached()
+            rows[1, k] = intr._raw_cached()
             modes[0, k] = flight.own_autopilot.mode == "bank"
             modes[1, k] = flight.intruder_autopilot.mode == "bank"
             ticks[k] = tick

@@ -30,6 +30,9 @@ All angles in radians unless the name says ``_deg``. Euler angles are JSBSim's 3
 
 from __future__ import annotations
 
+import functools
+import math
+
 import numpy as np
 
 __all__ = [
@@ -48,11 +51,21 @@ __all__ = [
 CB_FROM_BODY = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
 
 
+#: Scalar types of the fast (math, cached) paths below; anything else takes the numpy path.
+_SCALARS = frozenset((float, int, np.float64))
+
+
 def rot_ned_from_body(phi_rad: float, theta_rad: float, psi_rad: float) -> np.ndarray:
     """Direction cosine matrix mapping body vectors to NED (3-2-1 Euler sequence)."""
-    cph, sph = np.cos(phi_rad), np.sin(phi_rad)
-    cth, sth = np.cos(theta_rad), np.sin(theta_rad)
-    cps, sps = np.cos(psi_rad), np.sin(psi_rad)
+    if type(phi_rad) in _SCALARS and type(theta_rad) in _SCALARS and type(psi_rad) in _SCALARS:
+        # Scalars (every frame's poses): math's sin/cos, a third of numpy's per-call cost.
+        cph, sph = math.cos(phi_rad), math.sin(phi_rad)
+        cth, sth = math.cos(theta_rad), math.sin(theta_rad)
+        cps, sps = math.cos(psi_rad), math.sin(psi_rad)
+    else:
+        cph, sph = np.cos(phi_rad), np.sin(phi_rad)
+        cth, sth = np.cos(theta_rad), np.sin(theta_rad)
+        cps, sps = np.cos(psi_rad), np.sin(psi_rad)
     return np.array(
         [
             [cth * cps, sph * sth * cps - cph * sps, cph * sth * cps + sph * sps],
@@ -67,6 +80,21 @@ def rot_cam_from_cb(beta_c_rad: float, pitch_c_rad: float = 0.0, roll_c_rad: flo
 
     Yaw alone gives theory.md's ``Xc = X cos b - Z sin b, Yc = Y, Zc = X sin b + Z cos b``.
     """
+    if type(beta_c_rad) in _SCALARS and type(pitch_c_rad) in _SCALARS and type(roll_c_rad) in _SCALARS:
+        # A rig has a few fixed mountings, asked for at every frame (camera poses, horizon,
+        # egomotion compensation, rays): computed once each, a fresh copy returned.
+        return _rot_cam_from_cb_cached(float(beta_c_rad), float(pitch_c_rad), float(roll_c_rad)).copy()
+    return _rot_cam_from_cb(beta_c_rad, pitch_c_rad, roll_c_rad)
+
+
+@functools.lru_cache(maxsize=256)
+def _rot_cam_from_cb_cached(beta_c_rad: float, pitch_c_rad: float, roll_c_rad: float) -> np.ndarray:
+    r = _rot_cam_from_cb(beta_c_rad, pitch_c_rad, roll_c_rad)
+    r.flags.writeable = False
+    return r
+
+
+def _rot_cam_from_cb(beta_c_rad, pitch_c_rad, roll_c_rad) -> np.ndarray:
     cb, sb = np.cos(beta_c_rad), np.sin(beta_c_rad)
     yaw = np.array([[cb, 0.0, -sb], [0.0, 1.0, 0.0], [sb, 0.0, cb]])
     cp, sp = np.cos(pitch_c_rad), np.sin(pitch_c_rad)
@@ -79,12 +107,41 @@ def rot_cam_from_cb(beta_c_rad: float, pitch_c_rad: float = 0.0, roll_c_rad: flo
 
 def rot_ned_from_traj(course_rad: float) -> np.ndarray:
     """Rotation mapping trajectory-frame (X right, Y down, Z along track) vectors to NED."""
+    if type(course_rad) in _SCALARS:
+        # One track course per encounter, asked for at every frame (truth, compensation).
+        return _rot_ned_from_traj_cached(float(course_rad)).copy()
+    return _rot_ned_from_traj(course_rad)
+
+
+@functools.lru_cache(maxsize=256)
+def _rot_ned_from_traj_cached(course_rad: float) -> np.ndarray:
+    r = _rot_ned_from_traj(course_rad)
+    r.flags.writeable = False
+    return r
+
+
+def _rot_ned_from_traj(course_rad) -> np.ndarray:
     # A level body with heading = course, expressed in cb axes.
     return rot_ned_from_body(0.0, 0.0, course_rad) @ CB_FROM_BODY.T
 
 
 def rot_cb_from_ned(phi_rad: float, theta_rad: float, psi_rad: float) -> np.ndarray:
     """Rotation mapping NED vectors to camera-style body vectors."""
+    if type(phi_rad) in _SCALARS and type(theta_rad) in _SCALARS and type(psi_rad) in _SCALARS:
+        # One own attitude per camera frame, asked for by every stage (true boxes, horizon,
+        # tracker, egomotion compensation): the last few are kept, a fresh copy returned.
+        return _rot_cb_from_ned_cached(float(phi_rad), float(theta_rad), float(psi_rad)).copy()
+    return _rot_cb_from_ned(phi_rad, theta_rad, psi_rad)
+
+
+@functools.lru_cache(maxsize=16)
+def _rot_cb_from_ned_cached(phi_rad: float, theta_rad: float, psi_rad: float) -> np.ndarray:
+    r = _rot_cb_from_ned(phi_rad, theta_rad, psi_rad)
+    r.flags.writeable = False
+    return r
+
+
+def _rot_cb_from_ned(phi_rad, theta_rad, psi_rad) -> np.ndarray:
     return CB_FROM_BODY @ rot_ned_from_body(phi_rad, theta_rad, psi_rad).T
 
 
@@ -106,8 +163,16 @@ def project_cam(p_cam: np.ndarray, focal_px: float) -> np.ndarray:
     return np.stack([x, y], axis=-1)
 
 
+_TWO_PI = 2.0 * math.pi
+
+
 def wrap_pi(angle_rad):
     """Wrap angles to (-pi, pi]."""
+    if type(angle_rad) is float:
+        # Scalar fast path (the autopilot calls this every control tick): Python's float
+        # modulo is numpy's (fmod, then the divisor's sign), so the result is bit-identical.
+        a = (angle_rad + math.pi) % _TWO_PI - math.pi
+        return math.pi if a == -math.pi else a
     a = np.mod(np.asarray(angle_rad, dtype=float) + np.pi, 2.0 * np.pi) - np.pi
     a = np.where(a == -np.pi, np.pi, a)
     return a if np.ndim(a) else float(a)

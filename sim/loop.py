@@ -38,6 +38,7 @@ FRAME_COLUMNS = [
     "ttcpa_est_s", "cpa_h_est", "cpa_v_est", "cpa_v_h_est", "beta_cpa_est_rad", "k_est", "crossing",
     "ttcpa_true_s", "cpa_h_true", "cpa_v_true", "cpa_v_h_true", "beta_cpa_true_rad", "k_true", "range_m",
     "true_visible", "true_x_px", "true_y_px", "true_sx_px", "true_sy_px",
+    "true_above_horizon_px", "det_x_px", "det_y_px", "det_sx_px", "det_sy_px", "det_contrast",
     "decision_state", "avoid_phase", "own_phi_rad", "own_theta_rad", "own_psi_rad", "bank_cmd_rad",
 ]
 
@@ -100,15 +101,23 @@ def run_encounter(
     video_path: Path | None = None,
     context: EncounterContext | None = None,
     keep_images: bool = False,
+    record_dir: Path | None = None,
 ) -> EncounterResult:
     """Fly one encounter closed loop and return its logs and summary.
 
     ``sensor`` overrides the scenario's ``[sensor] kind``; ``avoid=False`` runs open loop
     (decisions are logged, no manoeuvre). ``progress`` is an object with ``update(dt_s)``.
+    ``record_dir`` saves the raw camera frames and the states at each frame for
+    ``encsim replay`` (sim/replay.py FrameRecorder; rendered sensor only).
     """
     import pyarrow as pa
 
     from .avoidance import AvoidanceState, step_avoidance
+
+    if scenario.section("plugins").avoidance:
+        from .stages import make_plugin
+
+        step_avoidance = make_plugin(scenario, "avoidance")  # noqa: F811 - the scenario's own avoidance
 
     wall0 = time.perf_counter()
     seed = scenario.seed if seed is None else int(seed)
@@ -119,7 +128,6 @@ def run_encounter(
         avoid_cfg = replace(avoid_cfg, enabled=False)
     plan = plan_encounter(scenario)
     streams = _streams(seed)
-    flight = _FlightLog(scenario, plan, streams["flight"])
     rates = scenario.rates
     n_ticks = int(round(scenario.duration_s * rates.fdm_hz))
     cam_period = rates.ticks(rates.camera_hz)
@@ -127,6 +135,7 @@ def run_encounter(
     # Trajectories are logged at the control rate (40 Hz by default); the true CPA is refined
     # between samples (sim/truth.py), so this loses nothing measurable.
     log_period = ctl_period
+    flight = _FlightLog(scenario, plan, streams["flight"], capacity=n_ticks // log_period + 2)
     dt = 1.0 / rates.fdm_hz
     span_m, height_m = _intruder_dims(scenario)
     bank_limit = math.radians(scenario.own.bank_limit_deg if scenario.own.bank_limit_deg is not None else flight.own_bank_limit_deg)
@@ -135,6 +144,10 @@ def run_encounter(
     if kind != "none":
         pipeline = _Perception(scenario, kind, context or EncounterContext(), streams, span_m, height_m, plan.own_course_rad)
     jitter_rng = np.random.default_rng(streams["jitter"])
+    from .avoidance import step_avoidance as _builtin_avoidance
+
+    # While idle without a collision decision the built-in law changes nothing: not called then.
+    idle_noop = step_avoidance is _builtin_avoidance
     next_capture = 0
     frame_index = 0
     pending: list[tuple[float, Any]] = []  # (effective time, decision)
@@ -145,6 +158,7 @@ def run_encounter(
     bank_cmd = float("nan")
     frames_rows: list[dict] = []
     video = _open_video(video_path, pipeline) if video_path else None
+    recorder = _open_recorder(record_dir, pipeline) if record_dir else None
     status = "ok"
     terminated = "duration"
     last_progress_t = 0.0
@@ -164,21 +178,28 @@ def run_encounter(
                     truth = instantaneous_truth(t, own_f.pos_ned_m, own_f.vel_ned_mps, intr_f.pos_ned_m, intr_f.vel_ned_mps, plan.own_course_rad, span_m, height_m)
                     decision_info = _decision_dict(decision, t, truth)
                     decision_info["forced"] = True
-                below = None
-                if decision is not None:
-                    below = (decision.cpa_v_est or 0.0) > 0  # Y down: positive = intruder below
-                prev_phase = avoid_state.phase
-                avoid_state, cmd = step_avoidance(avoid_state, t, avoid_cfg, bank_limit, decision, below)
-                if avoid_state.phase == "manoeuvre" and prev_phase == "idle":
-                    avoid_start = t
-                flight.apply_avoidance(cmd)
-                bank_cmd = cmd.bank_rad if cmd.mode == "bank" else float("nan")
+                if idle_noop and avoid_state.phase == "idle" and (decision is None or not avoid_cfg.enabled or not getattr(decision, "collision", False)):
+                    # Nothing to start: the built-in step_avoidance would return the same state
+                    # and "track", which the own autopilot already follows (idle never banks).
+                    pass
+                else:
+                    below = None
+                    if decision is not None:
+                        below = (decision.cpa_v_est or 0.0) > 0  # Y down: positive = intruder below
+                    prev_phase = avoid_state.phase
+                    avoid_state, cmd = step_avoidance(avoid_state, t, avoid_cfg, bank_limit, decision, below)
+                    if avoid_state.phase == "manoeuvre" and prev_phase == "idle":
+                        avoid_start = t
+                    flight.apply_avoidance(cmd)
+                    bank_cmd = cmd.bank_rad if cmd.mode == "bank" else float("nan")
             if pipeline is not None and tick == next_capture:
                 own, intr = flight.own_state(), flight.intruder_state()
                 rows, new_decision, images, truth = pipeline.process(t, own, intr, decision_info is not None, avoid_state.phase, bank_cmd)
                 frames_rows.extend(rows)
                 if video is not None:
                     video.write(images, rows, own)
+                if recorder is not None:
+                    recorder.write(t, images, own=own, intruder=intr, rows=rows)
                 if new_decision is not None and decision_info is None:
                     decision_info = _decision_dict(new_decision, t, truth)
                     pending.append((t + sensor_cfg.latency_s, new_decision))
@@ -201,6 +222,8 @@ def run_encounter(
     finally:
         if video is not None:
             video.close()
+        if recorder is not None:
+            recorder.close()
 
     traj = flight.trajectories()
     cpa = trajectory_cpa(traj["t_s"], traj["own_pos_ned_m"], traj["intruder_pos_ned_m"])
@@ -236,16 +259,20 @@ class _FlightLog:
     """The two-aircraft flight (sim/flight.py) with the loop's recording and the avoidance
     commands applied to the own autopilot."""
 
-    def __init__(self, scenario: Scenario, plan, seed_seq):
+    def __init__(self, scenario: Scenario, plan, seed_seq, capacity: int = 0):
         from .flight import Flight
 
         self.flight = Flight(scenario, seed_seq, plan)
         self.own_bank_limit_deg = self.flight.own.limits.bank_limit_deg
         self._track = self.flight.own_autopilot.track
         self._offset = 0.0
-        self._rows: list[list[float]] = []
-        self._t: list[float] = []
-        self._mode: list[int] = []
+        # Recorded rows (own raw() then intruder raw()), preallocated for ``capacity`` records
+        # and grown when more come.
+        self._n = 0
+        self._rows = np.empty((0, 0))
+        self._t = np.empty(0)
+        self._mode = np.empty(0, dtype=np.int8)
+        self._capacity = max(int(capacity), 1)
 
     def own_state(self) -> AircraftState:
         return self.flight.own.state()
@@ -269,14 +296,32 @@ class _FlightLog:
         self.flight.step()
 
     def record(self) -> None:
-        self._t.append(self.flight.t_s)
-        self._rows.append(self.flight.own.raw() + self.flight.intruder.raw())
-        self._mode.append(1 if self.flight.own_autopilot.mode == "bank" else 0)
+        f = self.flight
+        own, intr = f.own._raw_cached(), f.intruder._raw_cached()
+        k = self._n
+        if k >= self._rows.shape[0]:
+            self._grow(len(own) + len(intr))
+        n = len(own)
+        row = self._rows[k]
+        row[:n] = own
+        row[n:] = intr
+        self._t[k] = f.t_s
+        self._mode[k] = f.own_autopilot.mode == "bank"
+        self._n = k + 1
+
+    def _grow(self, width: int) -> None:
+        cap = max(self._capacity, 2 * self._rows.shape[0])
+        rows, t, mode = np.empty((cap, width)), np.empty(cap), np.zeros(cap, dtype=np.int8)
+        k = self._n
+        if k:
+            rows[:k], t[:k], mode[:k] = self._rows[:k], self._t[:k], self._mode[:k]
+        self._rows, self._t, self._mode = rows, t, mode
 
     def trajectories(self) -> dict:
-        rows = np.asarray(self._rows, float).reshape(len(self._rows), -1)
-        n = rows.shape[1] // 2
-        return {"t_s": np.asarray(self._t), "own_pos_ned_m": rows[:, 0:3], "intruder_pos_ned_m": rows[:, n : n + 3], "rows": rows, "n": n}
+        k = self._n
+        rows = self._rows[:k]
+        n = rows.shape[1] // 2 if k else 0
+        return {"t_s": self._t[:k], "own_pos_ned_m": rows[:, 0:3], "intruder_pos_ned_m": rows[:, n : n + 3], "rows": rows, "n": n}
 
     def trajectory_table(self):
         """Both trajectories, long format: one row per recorded tick per aircraft."""
@@ -291,7 +336,7 @@ class _FlightLog:
                 "role_model": [self.flight.own.name] * len(t) + [self.flight.intruder.name] * len(t)}
         for i, name in enumerate(names):
             cols[name] = np.concatenate([rows[:, i], rows[:, n + i]])
-        cols["autopilot_mode"] = ["bank" if m else "track" for m in self._mode] + ["track"] * len(t)
+        cols["autopilot_mode"] = ["bank" if m else "track" for m in self._mode[: len(t)].tolist()] + ["track"] * len(t)
         return pa.table(cols)
 
 
@@ -334,7 +379,7 @@ class _Perception:
         from detector import DetectorConfig, TrackerConfig, Tracker, mount_from
 
         from .camera import CameraRig
-        from .stages import load_plugin
+        from .stages import make_plugin
 
         self.scenario = scenario
         self.kind = kind
@@ -347,13 +392,20 @@ class _Perception:
         self.rng = np.random.default_rng(streams["sensor"])
         plugins = scenario.section("plugins")
         self.timing = {"render": 0.0, "detect": 0.0, "estimate": 0.0}
-        from .meshes import load_geometry
+        from .camera import SilhouetteProjector, silhouette_vertices
 
-        self.vertices = load_geometry(scenario.intruder.aircraft).vertices_body_m
-        if kind == "rendered":
-            self.renderer = context.get_renderer(scenario)
+        # The intruder's vertices for the true boxes (and the analytic sensor): read from its
+        # geometry file without building the render mesh (trimesh's import is most of a
+        # process's first encounter); the same projected boxes as the mesh's vertices.
+        self.vertices = silhouette_vertices(scenario.intruder.aircraft)
+        # The true boxes of every camera per frame (the same as silhouette_box camera by camera).
+        self.silhouettes = SilhouetteProjector(self.vertices, self.rig.cameras)
+        if kind in ("rendered", "replay"):
+            # "replay" (sim/replay.py): recorded frames are given to process(), no renderer.
+            if kind == "rendered":
+                self.renderer = context.get_renderer(scenario)
             if plugins.detector:
-                self.detector = load_plugin(plugins.detector)(scenario)
+                self.detector = make_plugin(scenario, "detector")
             else:
                 from detector import Detector
 
@@ -367,14 +419,13 @@ class _Perception:
         est_cfg = scenario.section("estimator")
         sr_cfg = scenario.section("size_ratio")
         if plugins.estimator:
-            factory = load_plugin(plugins.estimator)
-            self.estimators = {n: factory(scenario, m.beta_c_rad, m.focal_px) for n, m in self.mounts.items()}
+            self.estimators = {n: make_plugin(scenario, "estimator", m.beta_c_rad, m.focal_px) for n, m in self.mounts.items()}
         else:
             from estimator import MeasuredSizeEstimator
 
             self.estimators = {n: MeasuredSizeEstimator(m.beta_c_rad, m.focal_px, est_cfg, sr_cfg) for n, m in self.mounts.items()}
         if plugins.decision:
-            self.decision_rule = load_plugin(plugins.decision)(scenario)
+            self.decision_rule = make_plugin(scenario, "decision")
         else:
             from .stages import ConfirmedDecisionRule
 
@@ -398,26 +449,34 @@ class _Perception:
                 best, best_ang = d, ang
         return best
 
-    def process(self, t, own: AircraftState, intr: AircraftState, decided: bool, avoid_phase: str, bank_cmd: float):
+    def process(self, t, own: AircraftState, intr: AircraftState, decided: bool, avoid_phase: str, bank_cmd: float,
+                images: dict[str, np.ndarray] | None = None, detections: dict | None = None):
+        """One camera tick. ``images`` ({camera: uint8 (H, W)}, recorded frames) are detected
+        instead of rendering; ``detections`` ({camera: FrameDetections}, an imported log) skip
+        the sensor (a camera missing from it saw nothing). Used by sim/replay.py, sim/flightlog.py."""
         from detector import compensate
 
-        from .camera import silhouette_box
+        from .camera import horizon_line, silhouette_box
 
-        images = None
+        given, images, frames = images, None, None
         t0 = time.perf_counter()
-        if self.kind == "rendered":
+        if detections is not None:
+            from detector import FrameDetections
+
+            frames = {n: detections.get(n) or FrameDetections(float(t), n, (), (), None) for n in self.camera_names}
+        elif self.kind == "rendered" or given is not None:
             images = {}
             frames = {}
             for n in self.camera_names:
-                img = self.renderer.render_frame(own, intr, n, rng=self.rng)
+                img = given[n] if given is not None else self.renderer.render_frame(own, intr, n, rng=self.rng)
                 t1 = time.perf_counter()
                 self.timing["render"] += t1 - t0
                 frames[n] = self.detector.detect(img, t, self.mounts[n], own.euler_rad)
                 t0 = time.perf_counter()
                 self.timing["detect"] += t0 - t1
                 images[n] = img
-        boxes = {n: silhouette_box(own, intr, self.vertices, self.rig.cameras[n]) for n in self.camera_names}
-        if self.kind != "rendered":
+        boxes = self.silhouettes.boxes(own, intr, self.camera_names)
+        if frames is None:
             frames = self.analytic.observe(t, own, intr, self.rng, cameras=self.camera_names, boxes=boxes)
             t1 = time.perf_counter()
             self.timing["detect"] += t1 - t0
@@ -487,6 +546,14 @@ class _Perception:
                 "own_psi_rad": own.psi_rad,
                 "bank_cmd_rad": _f(bank_cmd),
             }
+            if box.in_front and box.in_image:
+                hz = horizon_line(own, self.rig.cameras[n])
+                if hz.valid:
+                    row["true_above_horizon_px"] = -(hz.a * box.x_px + hz.b * box.y_px + hz.c)
+            near = _nearest_detection(fd.detections, box)
+            if near is not None:
+                # The camera's detection nearest the true box, tracked or not (calibration).
+                row.update(det_x_px=near.x_px, det_y_px=near.y_px, det_sx_px=near.sx_px, det_sy_px=near.sy_px, det_contrast=near.contrast)
             if mine:
                 m, comp, e = per_cam[n]
                 row.update(meas_x_px=m.x_px, meas_y_px=m.y_px, meas_sx_px=m.sx_px, meas_sy_px=m.sy_px)
@@ -505,6 +572,13 @@ class _Perception:
         return rows, new_decision, images, truth
 
 
+def _nearest_detection(detections, box):
+    """The detection whose centre is nearest the true box's centre (None without a visible box)."""
+    if not detections or not (box.in_front and box.in_image):
+        return None
+    return min(detections, key=lambda d: (d.x_px - box.x_px) ** 2 + (d.y_px - box.y_px) ** 2)
+
+
 def _f(v) -> float:
     return float(v) if v is not None else float("nan")
 
@@ -517,6 +591,16 @@ def _open_video(path: Path, pipeline):
     from .overlay import OverlayVideo
 
     return OverlayVideo(path, pipeline.camera_names, pipeline.rig, fps=pipeline.scenario.rates.camera_hz)
+
+
+def _open_recorder(path: Path, pipeline):
+    if pipeline is None or pipeline.kind != "rendered":
+        from .cli import UserError
+
+        raise UserError("--record-frames needs the rendered sensor (--sensor rendered)")
+    from .replay import FrameRecorder
+
+    return FrameRecorder(path, pipeline.camera_names)
 
 
 def render_scenario_frame_cli(scenario: Scenario, t_s: float, camera: str, out: Path, seed: int | None = None, flown: bool = False) -> Path:

@@ -61,13 +61,13 @@ def instantaneous_truth(
     cpa_h_m = math.hypot(p_cpa[0], p_cpa[2])
     return Truth(
         t_s=float(t_s),
-        range_m=float(np.linalg.norm(rel_p)),
+        range_m=math.sqrt(float(rel_p @ rel_p)),  # = np.linalg.norm (sqrt of the dot product)
         ttcpa_s=tau,
         cpa_h=cpa_h_m / span_m,
         cpa_v=float(p_cpa[1]) / span_m,
         cpa_v_h=float(p_cpa[1]) / height_m,
         beta_cpa_rad=float(wrap_pi(math.atan2(p_cpa[0], p_cpa[2]))),
-        cpa_distance_m=float(np.linalg.norm(p_cpa)),
+        cpa_distance_m=math.sqrt(float(p_cpa @ p_cpa)),
         rel_pos_traj_m=(float(rel_p[0]), float(rel_p[1]), float(rel_p[2])),
     )
 
