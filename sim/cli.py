@@ -26,6 +26,7 @@ def _add_run(sub) -> None:
     p.add_argument("--sensor", choices=("rendered", "analytic", "none"), default=None, help="sensor (default: the scenario's, rendered)")
     p.add_argument("--no-avoid", action="store_true", help="open loop: decisions are logged, no manoeuvre")
     p.add_argument("--video", type=Path, default=None, help="write both camera streams side by side to this mp4")
+    p.add_argument("--record-frames", type=Path, default=None, metavar="DIR", help="save the raw camera frames (lossless PNG) for `encsim replay`")
     p.add_argument("--duration-s", type=float, default=None, help="override the scenario's duration")
     p.add_argument("--json", action="store_true", help="print the summary as JSON (no progress bar)")
 
@@ -50,7 +51,8 @@ def _cmd_run(args) -> int:
     progress = None if args.json else _progress_bar(scenario.duration_s, f"{scenario.name} seed {seed}")
     try:
         result = run_encounter(
-            scenario, seed=seed, sensor=args.sensor, avoid=not args.no_avoid, progress=progress, video_path=args.video
+            scenario, seed=seed, sensor=args.sensor, avoid=not args.no_avoid, progress=progress, video_path=args.video,
+            **({"record_dir": args.record_frames} if args.record_frames is not None else {}),
         )
     finally:
         if progress is not None:
@@ -210,10 +212,49 @@ def _cmd_scenarios(args) -> int:
     return 0
 
 
+def _add_calibrate(sub) -> None:
+    from .calibrate import add_calibrate_arguments
+
+    add_calibrate_arguments(sub.add_parser("calibrate", help="fit the analytic sensor's model to rendered runs"))
+
+
+def _cmd_calibrate(args) -> int:
+    from .calibrate import run_calibrate
+
+    return run_calibrate(args)
+
+
+def _add_replay(sub) -> None:
+    from .replay import add_replay_arguments
+
+    add_replay_arguments(sub.add_parser("replay", help="run recorded frames and states through a detector and estimator offline"))
+
+
+def _cmd_replay(args) -> int:
+    from .replay import run_replay
+
+    return run_replay(args)
+
+
+def _add_import_log(sub) -> None:
+    from .flightlog import add_import_arguments
+
+    add_import_arguments(sub.add_parser("import-log", help="import a flight log (CSV) into the estimator, truth and tuning tables"))
+
+
+def _cmd_import_log(args) -> int:
+    from .flightlog import run_import
+
+    return run_import(args)
+
+
 _OPTIONAL = {
     # Subcommands whose parsers import their module (for shared argument definitions).
     "tune": (_add_tune, _cmd_tune),
     "report": (_add_report, _cmd_report),
+    "calibrate": (_add_calibrate, _cmd_calibrate),
+    "replay": (_add_replay, _cmd_replay),
+    "import-log": (_add_import_log, _cmd_import_log),
 }
 
 _COMMANDS = {
