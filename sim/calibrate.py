@@ -248,7 +248,15 @@ def fit_model(data: CalibrationData, base: AnalyticSensorModel | None = None, ga
     if base.sky_only and data.above_horizon is not None:
         ah = data.above_horizon[covered]
         sky = ~(np.isfinite(ah) & (ah < base.horizon_margin_px))
-    s50, scale, p_max = _fit_logistic(s_max[sky], hit[sky], np.ones(int(sky.sum())))
+    n_hit_sky, n_miss_sky = int(hit[sky].sum()), int((~hit[sky]).sum())
+    notes = []
+    if min(n_hit_sky, n_miss_sky) < 10:
+        # Every frame detected (or none): the data cannot place the logistic's midpoint.
+        s50, scale, p_max = base.p50_size_px, base.p_scale_px, base.p_max
+        notes.append(f"detection probability not constrained ({n_hit_sky} detected, {n_miss_sky} missed frames above the "
+                     "horizon rule; need 10 of each): kept the base model's; add runs that start farther away")
+    else:
+        s50, scale, p_max = _fit_logistic(s_max[sky], hit[sky], np.ones(int(sky.sum())))
     ex, ey = dx[hit] - q[hit, 0], dy[hit] - q[hit, 1]
     cbx, cby = float(np.median(ex)), float(np.median(ey))
     c_sigma = float(np.sqrt(np.mean(np.concatenate([ex - cbx, ey - cby]) ** 2)))
@@ -270,6 +278,7 @@ def fit_model(data: CalibrationData, base: AnalyticSensorModel | None = None, ga
     )
     residuals, overall = residual_table(model, s_max[sky], hit[sky], q[sky], dx[sky], dy[sky], dsx[sky], dsy[sky])
     overall["n_size_outliers"] = n_out
+    overall["notes"] = notes
     overall["n_below_horizon_rule"] = int((~sky).sum())
     overall["rate_rendered_below_horizon_rule"] = float(hit[~sky].mean()) if (~sky).any() else None
     return CalibrationResult(model=model, n_frames=int(s_max.size), n_detected=n_hit, n_size_outliers=n_out,
@@ -440,5 +449,7 @@ def run_calibrate(args: argparse.Namespace) -> int:
                                     zip(m.size_nodes_px, m.size_bias_x_table_px, m.size_bias_y_table_px, m.size_sigma_table_px)))
     print(f"centroid    bias ({m.centroid_bias_x_px:+.2f}, {m.centroid_bias_y_px:+.2f}) px, sigma {m.centroid_sigma_px:.2f} px; smallest side {m.min_size_px:g} px")
     print(format_residuals(result))
+    for note in result.overall.get("notes", []):
+        print(f"note: {note}")
     print(f"wrote {path}")
     return 0

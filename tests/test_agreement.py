@@ -103,3 +103,16 @@ def test_a_campaign_flies_each_encounter_with_both_sensors_and_reports_agreement
     assert "Per-sensor rates" in html and "Sensor agreement" in html
     ag = json.loads((index.parent / "agreement.json").read_text())
     assert ag["bands"]["reference"] == "rendered" and len(ag["pairs"]) == 5
+    # The rendered half of the same folder calibrates (frames filtered by their sensor column).
+    from sim.calibrate import fit_model, load_calibration_data
+
+    data = load_calibration_data([out.out_dir])
+    assert data.n < len(frames["sensor"])  # analytic frames and off-image frames left out
+    fit = fit_model(data)
+    assert fit.model.centroid_sigma_px < 1.5
+    # Runs that start at 160 m see the intruder at 5 px and more: every frame is detected, so
+    # the detection curve cannot be fitted and the calibration says so.
+    from sim.analytic_sensor import AnalyticSensorModel
+
+    assert fit.model.p50_size_px == AnalyticSensorModel().p50_size_px
+    assert any("not constrained" in n for n in fit.overall["notes"])
