@@ -63,8 +63,8 @@ class AnalyticSensorModel:
     size_bias_x_table_px: tuple[float, ...] = spec((0.0, 0.0, 0.0, -0.4361, -0.9217, -1.16, -1.1539, -0.4391, -0.2678, -0.2841, -0.3701, -0.2914), ge=-50.0, le=50.0, doc="extra size bias in x at each node (interpolated; constant beyond the ends)")
     size_bias_y_table_px: tuple[float, ...] = spec((0.5725, 0.3125, -0.0683, -0.2812, -0.4695, -0.2994, -0.0975, -0.1153, -0.1763, 0.0314, 0.0314, 0.0314), ge=-50.0, le=50.0, doc="extra size bias in y at each node")
     size_sigma_table_px: tuple[float, ...] = spec((0.1031, 0.1218, 0.3091, 0.3847, 0.5536, 0.5988, 1.1254, 0.6173, 0.2838, 0.2277, 0.2151, 0.1569), ge=0.0, le=50.0, doc="size noise at each node (replaces size_sigma_px when given)")
-    sky_only: bool = spec(True, doc="no detection below the horizon line plus horizon_margin_px (the detector masks the ground)")
-    horizon_margin_px: float = spec(12.0, ge=-500.0, le=500.0, doc="the box centre must lie this far above the horizon line")
+    sky_only: bool = spec(True, doc="no detection below the visible horizon plus horizon_margin_px (the detector masks the ground)")
+    horizon_margin_px: float = spec(12.0, ge=-500.0, le=500.0, doc="the box centre must lie this far above the visible (dipped) horizon")
     edge_quantum_px: float = spec(
         0.25, ge=0.0, le=1.0,
         doc="box edges snap to this grid: 1 = whole pixels (pixel-centre coverage), smaller = the detector's sub-pixel edges, 0 = exact",
@@ -173,7 +173,7 @@ class AnalyticSensor:
         """``{camera: FrameDetections}`` for one capture instant."""
         from detector.base import Detection, FrameDetections
 
-        from .camera import horizon_line, silhouette_box
+        from .camera import distance_above_visible_horizon_px, silhouette_box
 
         m = self.model
         out = {}
@@ -186,9 +186,8 @@ class AnalyticSensor:
             dets = []
             visible = box.in_front and box.in_image
             if visible and m.sky_only and own is not None:
-                h = horizon_line(own, cam)
-                # Signed distance of the box centre above the line (sky side, a x + b y + c < 0).
-                visible = not h.valid or -(h.a * box.x_px + h.b * box.y_px + h.c) >= m.horizon_margin_px
+                # The detector masks the ground up to the visible (dipped) horizon plus a margin.
+                visible = distance_above_visible_horizon_px(own, cam, box.x_px, box.y_px) >= m.horizon_margin_px
             if visible:
                 half_w, half_h = cam.width_px / 2.0, cam.height_px / 2.0
                 edges = (max(box.x_min_px, -half_w), min(box.x_max_px, half_w), max(box.y_min_px, -half_h), min(box.y_max_px, half_h))

@@ -456,7 +456,7 @@ class _Perception:
         the sensor (a camera missing from it saw nothing). Used by sim/replay.py, sim/flightlog.py."""
         from detector import compensate
 
-        from .camera import horizon_line, silhouette_box
+        from .camera import distance_above_visible_horizon_px
 
         given, images, frames = images, None, None
         t0 = time.perf_counter()
@@ -547,9 +547,8 @@ class _Perception:
                 "bank_cmd_rad": _f(bank_cmd),
             }
             if box.in_front and box.in_image:
-                hz = horizon_line(own, self.rig.cameras[n])
-                if hz.valid:
-                    row["true_above_horizon_px"] = -(hz.a * box.x_px + hz.b * box.y_px + hz.c)
+                # Distance of the true centre above the visible horizon (calibration).
+                row["true_above_horizon_px"] = _f(distance_above_visible_horizon_px(own, self.rig.cameras[n], box.x_px, box.y_px))
             near = _nearest_detection(fd.detections, box)
             if near is not None:
                 # The camera's detection nearest the true box, tracked or not (calibration).
