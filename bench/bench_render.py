@@ -1,6 +1,9 @@
 """Rendering benchmark: ms per 1280x960 camera frame (fast path and lit 4x MSAA reference),
-the pixel difference between the two on the same frame, and the real-time factor of a 40 s
-paper_close encounter rendering both cameras at 7.5 fps (with sensor effects).
+the pixel difference between the two on the same frame, the rendered sky/ground edge against
+the analytic visible horizon (spherical earth, dip arccos(R / (R + h))), and the real-time
+factor of a 40 s paper_close encounter rendering both cameras at 7.5 fps (with sensor
+effects). Most fast/reference differences above 8 grey levels lie on the horizon edge, which
+the reference antialiases (4x MSAA) and the fast path samples at pixel centres.
 
 Run alone: ``python bench/bench_render.py``. Logs go to stderr; the LAST stdout line is one
 JSON object with the figures.
@@ -8,6 +11,7 @@ JSON object with the figures.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import math
@@ -99,6 +103,28 @@ def main() -> dict:
             "blob_edge_diff_px": None if bf is None or br is None else int(max(abs(a - b) for a, b in zip(bf, br))),
         }
 
+    # The sky/ground edge against the analytic visible horizon: pixels classified against
+    # sim.camera.distance_above_visible_horizon_px, level and banked, at two heights.
+    from sim.camera import distance_above_visible_horizon_px, visible_horizon_dip_rad
+
+    horizon = {}
+    for h_m in (120.0, 500.0):
+        worst, n_wrong = 0.0, 0
+        for euler in ((0.0, 0.0, 0.3), (0.35, 0.1, 1.2)):
+            o = dataclasses.replace(own, pos_ned_m=np.array([0.0, 0.0, -h_m]), euler_rad=np.array(euler))
+            img = r.render_frame(o, None, "right")
+            cols = np.arange(cam.width_px) - cam.cx
+            rows = np.arange(cam.height_px) - cam.cy
+            above = distance_above_visible_horizon_px(o, cam, cols[None, :], rows[:, None])
+            wrong = (img > 141) != (above > 0)
+            n_wrong += int(wrong.sum())
+            worst = max(worst, float(np.abs(above[wrong]).max()) if wrong.any() else 0.0)
+        horizon[f"h{int(h_m)}m"] = {
+            "dip_px": round(cam.focal_px * math.tan(visible_horizon_dip_rad(h_m)), 3),
+            "misclassified_px": n_wrong,
+            "max_distance_of_misclassified_px": round(worst, 4),
+        }
+
     # 40 s encounter, both cameras at the scenario's camera rate, with sensor effects.
     rate = sc.rates.camera_hz
     n = int(math.floor(sc.duration_s * rate))
@@ -121,6 +147,7 @@ def main() -> dict:
         "reference_ms_per_frame": round(ref_ms, 2),
         "reference_ms_min": round(ref_min, 2),
         "fast_vs_reference": diffs,
+        "visible_horizon": horizon,
         "encounter": {
             "scenario": sc.name,
             "duration_s": sc.duration_s,

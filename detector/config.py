@@ -46,7 +46,9 @@ class DetectorConfig:
     horizon_min_edge: float = spec(4.0, ge=0.0, doc="grey levels per pixel; weaker edges do not count")
     horizon_max_residual_px: float = spec(3.0, gt=0.0, doc="edge points farther from the fitted line are outliers")
     horizon_min_inlier_frac: float = spec(0.4, gt=0.0, le=1.0, doc="of the profiles inside the image")
-    horizon_margin_px: float = spec(12.0, ge=0.0, le=500.0, doc="also masked above the horizon line")
+    horizon_margin_px: float = spec(2.0, ge=0.0, le=500.0, doc="also masked above the (refined) horizon line")
+    horizon_mirror: bool = spec(True, doc="before the morphology, replace the ground beyond the margin by the mirrored sky")
+    horizon_mirror_gap_px: float = spec(16.0, ge=0.0, le=100.0, doc="the mirrored sky is taken from this far above the margin line")
     num_threads: int = spec(2, ge=0, le=256, doc="cv2.setNumThreads; 0: leave OpenCV's setting")
 
     def validate(self) -> None:

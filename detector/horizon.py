@@ -1,12 +1,20 @@
 """Sky-ground separation: the horizon predicted from the attitude and the camera mounting,
 refined on the image, and the sky polygon that the pipeline processes.
 
-The far horizon is the set of horizontal NED directions. A ray ``(x, y, f)`` (relative
-pixels) points below it when its component along the NED down axis, expressed in camera
-axes (``n = R_cam_ned @ (0, 0, 1)``), is positive: the horizon is the image line
-``n_x x + n_y y + n_z f = 0``. The dip of the true horizon at the simulated heights
-(sqrt(2 h / R_earth), 0.35 mrad = 0.35 px at 120 m) is below the refinement's resolution,
-and the rendered ground ends at a finite distance anyway, which the refinement picks up.
+The predicted horizon is the geometric one, the set of horizontal NED directions. A ray
+``(x, y, f)`` (relative pixels) points below it when its component along the NED down axis,
+expressed in camera axes (``n = R_cam_ned @ (0, 0, 1)``), is positive: the horizon is the
+image line ``n_x x + n_y y + n_z f = 0``. The visible horizon of the (rendered, and real)
+spherical earth dips below it by arccos(R / (R + h)) ~ sqrt(2 h / R): 6.1 mrad = 6.1 px at
+120 m (7.1 px at the image sides, straight ahead for the +-30 deg cameras), 12.5 px at 500 m,
+well inside the refinement's +-40 px band. The refinement finds that edge and fits a straight
+line to it. The dipped horizon is in fact a slightly curved conic (the dip grows with the
+distance from the principal point, by about 18 % of it at the image corners), so the fitted
+line departs from the edge (measured on rendered frames, rolls to +-40 deg, pitches to +-10
+deg) by -0.6..+1.3 px at 120 m, -1.1..+2.1 px at 500 m, -1.5..+3.4 px at 1000 m (positive:
+the line lies on the sky side). The ground therefore stays below the line moved up by
+``horizon_margin_px`` (2 px) at the simulated heights. The altitude is not needed: the
+prediction only has to land within the band.
 """
 
 from __future__ import annotations

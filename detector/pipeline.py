@@ -1,10 +1,20 @@
 """The flight test's detection pipeline (theory.md, Algorithm 1) on the sky part of a frame.
 
 Order: sky polygon from the (refined) horizon -> crop to its bounding box plus the filters'
-reach -> 5x5 grayscale erosion -> 13x13 Gaussian -> adaptive threshold (9x9 mean minus 2,
-inverted: the intruder is darker than the sky) -> ground mask -> 5x5 binary erosion ->
-5x5 binary dilation -> connected components -> per component: neighbourhood statistics,
-false-object filter, size measurement.
+reach -> the ground side of the horizon (moved up by the margin) replaced by the mirror image
+of the sky from 16 px above it -> 5x5 grayscale erosion -> 13x13 Gaussian -> adaptive threshold (9x9
+mean minus 2, inverted: the intruder is darker than the sky) -> ground mask -> 5x5 binary
+erosion -> 5x5 binary dilation -> connected components -> per component: neighbourhood
+statistics, false-object filter, size measurement (sky pixels only).
+
+Why the mirror: the morphology reaches 16 px. Fed the dark ground, the erosion pulls it 2 px
+up and the blur spreads it over 6 px more, so near the horizon the threshold sees a dark ramp
+instead of the sky: a masked output alone then needs a wide margin (the ground edge's own
+response) and still loses faint objects a few pixels above the horizon, where an aircraft at
+the own altitude is seen (6-7 px above the visible horizon at 120 m, which dips that far
+below the horizontal). Reflecting the sky across the line, like OpenCV's BORDER_REFLECT at an
+image border, leaves no edge to respond to: the pipeline then behaves a few pixels above the
+horizon as in open sky (docs/detector.md has the figures).
 """
 
 from __future__ import annotations
@@ -48,6 +58,54 @@ def sky_mask(shape: tuple[int, int], horizon: Horizon | None, margin_px: float) 
     if len(poly):
         cv2.fillPoly(mask, [np.round((poly + 0.5) * 16).astype(np.int32)], 255, lineType=cv2.LINE_8, shift=4)
     return mask
+
+
+def _mirror_ground(
+    crop: np.ndarray, horizon: Horizon, c0: int, r0: int, margin_px: float, depth_px: int, gap_px: float = 0.0
+) -> np.ndarray:
+    """A copy of ``crop`` (whose pixel (0, 0) is frame pixel (c0, r0)) in which the ground side
+    of the horizon line moved up by ``margin_px`` (the mirror axis) is replaced, over
+    ``depth_px`` pixels, by the mirror image of the sky from ``gap_px`` above the axis: a pixel
+    ``k`` pixels below the axis takes the value ``k + gap_px`` pixels above it (nearest pixel,
+    clamped to the crop), per column for lines within 45 deg of level, per row beyond.
+
+    Deeper pixels are left alone: nothing that far below reaches the sky polygon through the
+    morphology. The gap keeps an object just above the horizon out of its own reflection (a
+    copy within a few pixels would merge with it through the erosion and blur); the sky is
+    smooth enough near the horizon (about 0.1 grey/px) for the offset not to matter."""
+    out = np.ascontiguousarray(crop).copy()
+    height, width = out.shape
+    a, b, c = horizon.a, horizon.b, horizon.c + margin_px
+    # Work along the axis closer to the line's normal: rows of columns, or columns of rows.
+    transposed = abs(b) < abs(a)
+    if transposed:
+        a, b = b, a
+        c0, r0 = r0, c0
+        n_rows, n_cols, row_stride, col_stride = width, height, 1, width
+    else:
+        n_rows, n_cols, row_stride, col_stride = height, width, width, 1
+    # The axis row in every column (crop coordinates); the ground is where sign(b) (v - axis) > 0.
+    axis = -(a * (np.arange(n_cols) + c0) + c) / b - r0
+    k = np.arange(1, depth_px + 1, dtype=np.int32)[:, None]
+    if b > 0:
+        base = np.floor(axis)
+        dest = base.astype(np.int32) + k
+        src = np.rint(2.0 * axis - base - gap_px).astype(np.int32) - k
+    else:
+        base = np.ceil(axis)
+        dest = base.astype(np.int32) - k
+        src = np.rint(2.0 * axis - base + gap_px).astype(np.int32) + k
+    np.clip(src, 0, n_rows - 1, out=src)
+    col_off = (np.arange(n_cols, dtype=np.int32) * col_stride)[None, :]
+    flat = out.reshape(-1)
+    if dest.min() >= 0 and dest.max() < n_rows:
+        flat[dest * row_stride + col_off] = flat[src * row_stride + col_off]
+    else:
+        ok = (dest >= 0) & (dest < n_rows)
+        if ok.any():
+            col_off = np.broadcast_to(col_off, dest.shape)[ok]
+            flat[dest[ok] * row_stride + col_off] = flat[src[ok] * row_stride + col_off]
+    return out
 
 
 def _threshold_pipeline(crop: np.ndarray, config: DetectorConfig) -> np.ndarray:
@@ -118,6 +176,9 @@ def _measure(
     var = float(vals.var())
     inner = win[iy0 - oy0 : iy1 - oy0, ix0 - ox0 : ix1 - ox0]
     dk = (background - inner) if config.polarity == "dark" else (inner - background)
+    # Only sky pixels (inside the processed polygon) count as the object: a blob near the
+    # masked margin must not take the ground's contrast or its pixels.
+    dk = np.where(roi.mask[iy0:iy1, ix0:ix1] > 0, dk, np.float32(0.0))
     comp = fg[iy0:iy1, ix0:ix1] > 0
     contrast = float(dk.max())
     cam_cx, cam_cy = camera.principal_point_px
@@ -226,7 +287,9 @@ def detect(
     mask = np.zeros(crop.shape, np.uint8)
     shifted = poly - np.array([c0, r0])
     cv2.fillPoly(mask, [np.round((shifted + 0.5) * 16).astype(np.int32)], 255, lineType=cv2.LINE_8, shift=4)
-    bw = _threshold_pipeline(crop, config)
+    mirrored = horizon is not None and config.horizon_mirror and not horizon.degenerate
+    src = _mirror_ground(crop, horizon, c0, r0, config.horizon_margin_px, 2 * pad + 1, config.horizon_mirror_gap_px) if mirrored else crop
+    bw = _threshold_pipeline(src, config)
     cv2.bitwise_and(bw, mask, dst=bw)
     bw = cv2.erode(bw, _kernel(config.binary_erosion_px))
     bw = cv2.dilate(bw, _kernel(config.binary_dilation_px))

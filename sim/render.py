@@ -50,7 +50,18 @@ import numpy as np  # noqa: E402
 from .camera import CameraConfig, CameraRig, camera_pose  # noqa: E402
 from .frames import rot_ned_from_body  # noqa: E402
 from .meshes import load_geometry  # noqa: E402
-from .scene import SceneConfig, ground_plane, ground_texture, hemisphere, sky_texture, sun_direction_ned  # noqa: E402
+from .scene import (  # noqa: E402
+    HAZE_RADIUS_FRAC,
+    SKY_SKIRT_DEG,
+    SceneConfig,
+    ground_cap,
+    ground_pose,
+    ground_texture,
+    haze_offset_m,
+    hemisphere,
+    sky_texture,
+    sun_direction_ned,
+)
 from .sensor_effects import SensorEffectsConfig, apply_sensor_effects  # noqa: E402
 from .state import AircraftState  # noqa: E402
 
@@ -296,11 +307,13 @@ class Renderer:
             )
             return scene.add(pyrender.Mesh(primitives=[prim]), name=name)
 
-        v, f, uv = hemisphere(cfg.dome_radius_m, upper=True)
+        # Sky continued below the horizontal (skirt), the haze in front of the skirt with its rim
+        # put at the visible horizon's dip per frame, the spherical ground cap (sim/scene.py).
+        v, f, uv = hemisphere(cfg.dome_radius_m, upper=True, skirt_deg=SKY_SKIRT_DEG)
         sky = mesh_node(v, f, uv, textured(sky_texture(cfg), GL_CLAMP_TO_EDGE, mipmaps=False), "sky")
-        v, f, _ = hemisphere(cfg.dome_radius_m * 0.999, upper=False, n_az=64, n_el=8)
+        v, f, _ = hemisphere(cfg.dome_radius_m * HAZE_RADIUS_FRAC, upper=False, n_az=64, n_el=8)
         haze = mesh_node(v, f, None, uniform(cfg.ground_gray), "haze")
-        v, f, uv = ground_plane(cfg)
+        v, f, uv = ground_cap(cfg)
         ground = mesh_node(v, f, uv, textured(ground_texture(cfg), GL_REPEAT, mipmaps=True), "ground")
 
         geo = load_geometry(self.intruder_aircraft)
@@ -360,11 +373,13 @@ class Renderer:
         m = np.eye(4)
         m[:3, :3] = pose.rot_ned_from_cam @ _CAM_FROM_GLCAM
         ss.scene.set_pose(ss.cam_node, m)
-        # Camera-centred world: the sky and haze domes are at infinity (centred on the
-        # camera); the ground and the intruder are placed relative to the camera.
-        g = np.eye(4)
-        g[:3, 3] = -c
-        ss.scene.set_pose(ss.ground, g)
+        # Camera-centred world: the sky dome is at infinity (centred on the camera); the haze
+        # is lowered so that its rim is at the visible horizon's dip; the spherical ground has
+        # its top under the camera; the intruder is placed relative to the camera.
+        hz = np.eye(4)
+        hz[2, 3] = haze_offset_m(self.scene_cfg, c)
+        ss.scene.set_pose(ss.haze, hz)
+        ss.scene.set_pose(ss.ground, ground_pose(self.scene_cfg, c))
         if intruder is None:
             ss.intruder.mesh.is_visible = False
         else:

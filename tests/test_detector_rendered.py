@@ -1,9 +1,12 @@
-"""The detector on rendered paper_close frames (sim/render.py, fast mode, default clear sky
-and sensor noise): 15 m side, 15 m above, opposite directions, Ultra Stick 1.27 m span.
+"""The detector on rendered frames (sim/render.py, fast mode, default clear sky and sensor
+noise). paper_close: 15 m side, 15 m above, opposite directions, Ultra Stick 1.27 m span;
+head_on_collision: the same at zero offsets, so the intruder flies at the own altitude and is
+seen a few pixels above the visible (dipped) horizon.
 
-Documented figures (docs/detector.md): the intruder is detected inside its true box in
-every frame from 300 m inwards until it leaves the field of view, the first stable
-(confirmed) detection comes at >= 300 m, and a clear sky gives no false positives.
+Documented figures (docs/detector.md): the paper_close intruder is detected inside its true
+box in every frame from 300 m inwards until it leaves the field of view, the first stable
+(confirmed) detection comes at >= 300 m; the co-altitude head-on intruder is detected at 300 m
+and 150 m, 6-7 px above the ground; a clear sky gives no false positives at any attitude.
 """
 
 from __future__ import annotations
@@ -13,8 +16,6 @@ import math
 
 import numpy as np
 import pytest
-
-pytestmark = pytest.mark.slow
 
 DETECT_ALWAYS_FROM_M = 300.0
 
@@ -42,6 +43,7 @@ def _wobble(own, t):
     return dataclasses.replace(own, euler_rad=e)
 
 
+@pytest.mark.slow
 def test_paper_close_detected_inside_true_box(renderer):
     from detector import Tracker, TrackerConfig, detect, mount_from
     from detector.metrics import FrameRecord, FrameTruth, evaluate, matches
@@ -98,3 +100,72 @@ def test_clear_sky_no_false_positives(renderer, euler_deg):
         fd = detect(img, 0.0, mount_from(renderer.camera(n), n), own.euler_rad)
         assert fd.detections == (), (n, fd.detections)
         assert fd.horizon.refined
+
+
+def _head_on():
+    from sim.scenario import load_scenario
+
+    return load_scenario("head_on_collision")
+
+
+@pytest.mark.parametrize("t_s", [14.0, 18.0])  # ranges 296 m and 148 m
+def test_co_altitude_intruder_detected_just_above_the_horizon(renderer, t_s):
+    from detector import DetectorConfig, detect, mount_from
+    from detector.metrics import FrameTruth, matches
+    from sim.camera import distance_above_visible_horizon_px, silhouette_box
+    from sim.meshes import load_geometry
+    from sim.render import states_at
+
+    sc = _head_on()
+    verts = load_geometry("ultrastick").vertices_body_m
+    rng = np.random.default_rng(int(t_s * 100))
+    hits, frames = 0, 0
+    for t in (t_s - 1 / 7.5, t_s, t_s + 1 / 7.5):
+        own, intr = states_at(sc, t)
+        own = _wobble(own, t)
+        for n in renderer.cameras:
+            cam = renderer.camera(n)
+            mount = mount_from(cam, n)
+            box = silhouette_box(own, intr, verts, cam)
+            assert box.in_front and mount.contains(box.x_min_px, box.y_min_px, 2) and mount.contains(box.x_max_px, box.y_max_px, 2)
+            # Co-altitude: the box centre is on the geometric horizon, 6-8 px above the ground
+            # edge (the dip, 7.1 px where straight ahead is seen in the +-30 deg cameras).
+            above = distance_above_visible_horizon_px(own, cam, box.x_px, box.y_px)
+            assert 5.5 < above < 9.0
+            img = renderer.render_frame(own, intr, n, rng=rng)
+            fd = detect(img, t, mount, own.euler_rad)
+            tr = FrameTruth(t, n, True, box.x_px, box.y_px, box.sx_px, box.sy_px, box.range_m, None)
+            ok = [d for d in fd.detections if matches(d, tr, margin_px=2.0)]
+            assert len(fd.detections) == len(ok), fd.detections  # nothing but the intruder
+            hits += bool(ok)
+            frames += 1
+            # The former default (12 px masked above the horizon, no mirrored sky) never saw it.
+            old = detect(img, t, mount, own.euler_rad, DetectorConfig(horizon_margin_px=12.0, horizon_mirror=False))
+            assert old.detections == ()
+    assert frames == 6 and hits == 6
+
+
+def test_empty_sky_no_false_positives_across_attitudes(renderer):
+    """No intruder in view: rolls to +-40 deg and pitches to +-10 deg at 120 m and 500 m, both
+    cameras, sensor noise. The horizon edge itself (the visible, dipped one) gives nothing."""
+    from detector import detect, mount_from
+    from sim.render import states_at
+
+    own0, intr0 = states_at(_head_on(), 0.0)
+    # The intruder behind the own aircraft (out of both fields of view).
+    behind = dataclasses.replace(intr0, pos_ned_m=own0.pos_ned_m - 200.0 * np.array([math.cos(own0.euler_rad[2]), math.sin(own0.euler_rad[2]), 0.0]))
+    rng = np.random.default_rng(42)
+    n_frames = 0
+    for h in (120.0, 500.0):
+        for roll in (-40.0, -20.0, 0.0, 20.0, 40.0):
+            for pitch in (-10.0, 0.0, 10.0):
+                e = np.array([math.radians(roll), math.radians(pitch), own0.euler_rad[2] + math.radians(roll * 3.0)])
+                own = dataclasses.replace(own0, euler_rad=e, pos_ned_m=np.array([own0.pos_ned_m[0], own0.pos_ned_m[1], -h]))
+                intr = dataclasses.replace(behind, pos_ned_m=np.array([behind.pos_ned_m[0], behind.pos_ned_m[1], -h]))
+                for n in renderer.cameras:
+                    img = renderer.render_frame(own, intr, n, rng=rng)
+                    fd = detect(img, 0.0, mount_from(renderer.camera(n), n), own.euler_rad)
+                    assert fd.detections == (), (h, roll, pitch, n, fd.detections)
+                    assert fd.horizon.refined
+                    n_frames += 1
+    assert n_frames == 60

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from sim.render import Renderer  # noqa: I001  (sets PYOPENGL_PLATFORM before OpenGL loads)
-from sim.camera import camera_pose, horizon_line, silhouette_box
+from sim.camera import camera_pose, distance_above_visible_horizon_px, horizon_line, silhouette_box
 from sim.frames import rot_ned_from_body
 from sim.meshes import load_geometry
 from sim.scene import SceneConfig
@@ -147,18 +147,40 @@ def test_antialiased_silhouette_keeps_the_extent(renderer, camera_name, range_m)
 CASES = [(0.0, 0.0), (0.25, 0.0), (-0.35, 0.0), (0.0, 0.12), (0.0, -0.15), (0.3, 0.1), (-0.5, -0.08)]
 
 
+def visible_horizon_rows(own, cam, cols):
+    """Rows (pixel indices) where the analytic dipped horizon crosses the columns ``cols``:
+    the zero of sim.camera.distance_above_visible_horizon_px down each column."""
+    rows = np.arange(cam.height_px, dtype=float)
+    out = []
+    for col in cols:
+        d = distance_above_visible_horizon_px(own, cam, np.full_like(rows, col - cam.cx), rows - cam.cy)
+        k = np.nonzero((d[:-1] > 0) & (d[1:] <= 0))[0]
+        if len(k) != 1:
+            out.append(np.nan)
+            continue
+        k = int(k[0])
+        out.append(rows[k] + d[k] / (d[k] - d[k + 1]))
+    return np.asarray(out)
+
+
 @pytest.mark.parametrize("camera_name", ["left", "right"])
 @pytest.mark.parametrize("phi_theta", CASES)
 def test_horizon_matches_attitude(renderer, camera_name, phi_theta):
+    """The sky/ground edge is the visible horizon of the spherical earth: the geometric
+    horizon (from the attitude) dipped by arccos(R / (R + h)), 6.1 px at 120 m."""
     phi, theta = phi_theta
     own = state([0.0, 0.0, -120.0], (phi, theta, 1.0))
     cam = renderer.camera(camera_name)
     img = renderer.render_frame(own, None, camera_name)
     line = horizon_line(own, cam)
     cols = np.arange(8, cam.width_px - 8, 16)
-    expect_rows = line.y_at(cols - cam.cx) + cam.cy
-    inside = (expect_rows > 4) & (expect_rows < cam.height_px - 5)
+    expect_rows = visible_horizon_rows(own, cam, cols)
+    inside = np.isfinite(expect_rows) & (expect_rows > 4) & (expect_rows < cam.height_px - 5)
     assert inside.sum() > 20
+    # Below the geometric line by 6-8 px (the dip, growing with the distance from the
+    # principal point): a flat-earth edge would fail the 1 px check below.
+    dip_px = expect_rows[inside] - (line.y_at(cols[inside] - cam.cx) + cam.cy)
+    assert np.all((dip_px > 5.5) & (dip_px < 9.0))
     # Sky near the horizon is ~219 grey, the ground ~60-125: the first dark row is the edge.
     measured = []
     for col, exp in zip(cols[inside], expect_rows[inside]):
