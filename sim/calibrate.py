@@ -14,6 +14,9 @@ sim/loop.py). From those pairs this module fits the parameters of
 - centroid bias and noise: mean and pooled standard deviation of detected minus quantised
   true centre;
 - contrast: the median contrast of the detections (grey levels); the fitted S50 holds at it;
+- the horizon rule: the distance above the visible horizon below which the detector misses
+  even well-resolved targets (the threshold that misclassifies the fewest frames of 4 px and
+  more); frames below it are left out of the detection fit;
 - the smallest measured side (``min_size_px``) is not fitted: the base model's is kept.
 
 It writes the fitted model as TOML (an ``[analytic_sensor]`` table that a scenario loads with
@@ -243,13 +246,20 @@ def fit_model(data: CalibrationData, base: AnalyticSensorModel | None = None, ga
     size_sigma = float(1.4826 * np.median(np.abs(np.concatenate([rx - np.median(rx), ry - np.median(ry)]))))
     sized = replace(base, size_gain_x=1.0, size_gain_y=1.0, size_bias_x_px=0.0, size_bias_y_px=0.0, size_sigma_px=size_sigma,
                     size_nodes_px=nodes, size_bias_x_table_px=tbx, size_bias_y_table_px=tby, size_sigma_table_px=tsg)
-    # Detection probability over the frames the horizon rule leaves detectable.
+    # The horizon rule: how far above the visible horizon a clearly resolved target must be.
+    notes = []
+    margin = base.horizon_margin_px
     sky = np.ones(s_max.size, bool)
     if base.sky_only and data.above_horizon is not None:
         ah = data.above_horizon[covered]
-        sky = ~(np.isfinite(ah) & (ah < base.horizon_margin_px))
+        fitted = _fit_margin(ah, hit, s_max)
+        if fitted is None:
+            notes.append(f"horizon margin not constrained (too few resolved frames near the horizon): kept {margin:g} px")
+        else:
+            margin = fitted
+        sky = ~(np.isfinite(ah) & (ah < margin))
+    # Detection probability over the frames the horizon rule leaves detectable.
     n_hit_sky, n_miss_sky = int(hit[sky].sum()), int((~hit[sky]).sum())
-    notes = []
     if min(n_hit_sky, n_miss_sky) < 10:
         # Every frame detected (or none): the data cannot place the logistic's midpoint.
         s50, scale, p_max = base.p50_size_px, base.p_scale_px, base.p_max
@@ -275,6 +285,7 @@ def fit_model(data: CalibrationData, base: AnalyticSensorModel | None = None, ga
         centroid_bias_x_px=_clip(M, "centroid_bias_x_px", cbx),
         centroid_bias_y_px=_clip(M, "centroid_bias_y_px", cby),
         size_sigma_px=_clip(M, "size_sigma_px", size_sigma),
+        horizon_margin_px=_clip(M, "horizon_margin_px", margin),
     )
     residuals, overall = residual_table(model, s_max[sky], hit[sky], q[sky], dx[sky], dy[sky], dsx[sky], dsy[sky])
     overall["n_size_outliers"] = n_out
@@ -283,6 +294,23 @@ def fit_model(data: CalibrationData, base: AnalyticSensorModel | None = None, ga
     overall["rate_rendered_below_horizon_rule"] = float(hit[~sky].mean()) if (~sky).any() else None
     return CalibrationResult(model=model, n_frames=int(s_max.size), n_detected=n_hit, n_size_outliers=n_out,
                              gate_px=gate_px, residuals=residuals, overall=overall)
+
+
+def _fit_margin(above: np.ndarray, hit: np.ndarray, size: np.ndarray, min_size_px: float = 4.0, min_frames: int = 10) -> float | None:
+    """The distance above the visible horizon (px) that best separates detected from missed
+    frames among targets of at least ``min_size_px`` (which the detector sees in open sky):
+    the threshold with the fewest frames on the wrong side. None without ``min_frames`` such
+    frames both within 30 px of the horizon and above it."""
+    ok = np.isfinite(above) & (size >= min_size_px)
+    a, h = above[ok], hit[ok]
+    if (np.abs(a) < 30).sum() < min_frames or (a >= 30).sum() < min_frames:
+        return None
+    cands = np.unique(np.round(a[np.abs(a) < 30], 1))
+    if cands.size == 0:
+        return None
+    errors = [int((h & (a < m)).sum() + (~h & (a >= m)).sum()) for m in cands]
+    best = np.flatnonzero(np.asarray(errors) == min(errors))
+    return float(np.round(np.median(cands[best]), 1))
 
 
 #: Candidate nodes of the size tables (quantised size, px).

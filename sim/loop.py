@@ -436,6 +436,7 @@ class _Perception:
         self.max_gap_s = 3.5 / scenario.rates.camera_hz
         self.match_gate_rad = math.radians(1.0)
         self.k_true = self.height_m / self.span_m
+        self.min_decision_size_px = scenario.section("decision").min_size_px
 
     def first_detection(self):
         return self._first_detection
@@ -511,9 +512,12 @@ class _Perception:
                 per_cam[n] = (match, comp, e)
             # The decision uses the primary camera's estimate, or the other camera's when the
             # primary's window is not full yet.
-            est = per_cam.get(det.camera, (None, None, None))[2]
-            if est is None:
-                est = next((v[2] for v in per_cam.values() if v[2] is not None), None)
+            # Below [decision] min_size_px the expansion rate is quantisation noise: such an
+            # estimate is logged but cannot decide.
+            primary = per_cam.get(det.camera, (None, None, None))
+            chosen = primary if primary[2] is not None else next((v for v in per_cam.values() if v[2] is not None), None)
+            if chosen is not None and max(chosen[1].sx_px, chosen[1].sy_px) >= self.min_decision_size_px:
+                est = chosen[2]
         new_decision = self.decision_rule.update(est) if not decided else None
         self.timing["estimate"] += time.perf_counter() - t0
         rows = []

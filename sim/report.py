@@ -200,7 +200,8 @@ def _sensor_section(result_dir: Path, sensors: Sequence[str], summary: dict, man
     for name in sensors:
         try:
             per[name] = tune(result_dir, s["ttcpa_grid_s"], s["cpa_h_grid_r"], s["cpa_v_grid_r"], s["collision_radius_m"],
-                             constraints, truth_metric=s["truth_metric"], avoid=s["avoid"], sensor=name)
+                             constraints, truth_metric=s["truth_metric"], avoid=s["avoid"], sensor=name,
+                             min_size_px=s.get("min_size_px", 0.0))
         except TuneInputError as exc:
             per[name] = exc
     header = ["pair"] + [f"{n} {q}" for n in sensors for q in ("missed rate", "false-alarm rate", "warning mean (s)")]

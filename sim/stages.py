@@ -67,6 +67,10 @@ class DecisionConfig:
         3, ge=1, le=20,
         doc="consecutive estimates below the TTCPA threshold before deciding (1 = the paper's first crossing); the CPA is their median",
     )
+    min_size_px: float = spec(
+        12.0, ge=0.0, le=100.0,
+        doc="estimates from images smaller than this (larger side, px) cannot decide: below it the expansion rate is quantisation noise",
+    )
 
     def validate(self) -> None:
         custom = self.ttcpa_s is not None or self.cpa_h is not None or self.cpa_v is not None

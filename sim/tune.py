@@ -90,6 +90,9 @@ _PLOT_SAMPLE_MAX = 20000
 _RUNS_REQUIRED = ("run_id", "avoid", "status")
 _FRAMES_REQUIRED = ("run_id", "avoid", "t_s", "ttcpa_est_s", "cpa_h_est", "cpa_v_est", "ttcpa_true_s")
 _FRAMES_OPTIONAL = ("cpa_h_true", "cpa_v_true", "beta_cpa_est_rad", "beta_cpa_true_rad", "k_est", "k_true", "range_m")
+#: Smallest image size (larger side of the compensated measurement, px) whose estimates may
+#: decide; the same default as the closed loop's ``[decision] min_size_px``.
+DEFAULT_MIN_SIZE_PX = 12.0
 _TRUTH_COLUMN = {"distance": "true_cpa_distance_m", "horizontal": "true_cpa_horizontal_m"}
 
 
@@ -178,6 +181,7 @@ class TuneSettings:
     avoid: bool
     sensor: str | None
     constraints: TuneConstraints
+    min_size_px: float = DEFAULT_MIN_SIZE_PX
 
 
 @dataclass(frozen=True, eq=False)
@@ -456,6 +460,7 @@ def load_tune_data(
     truth_metric: str = "distance",
     avoid: bool = False,
     sensor: str | None = None,
+    min_size_px: float = DEFAULT_MIN_SIZE_PX,
 ) -> TuneData:
     """Read and check a campaign result folder and select the encounters to tune on.
 
@@ -463,7 +468,10 @@ def load_tune_data(
     (true_cpa_horizontal_m) decides which true CPA is compared with ``collision_radius_m`` (m).
     ``avoid``: use the open-loop (False) or avoidance-flown (True) rows. ``sensor``: keep only
     runs whose "sensor" column has this value. Runs whose status is not "ok" and runs with a
-    NaN true CPA are left out (counted). Raises TuneInputError naming the file on bad input.
+    NaN true CPA are left out (counted). ``min_size_px``: estimates from frames whose
+    compensated measurement is smaller (larger side, px) cannot decide (as in the loop,
+    ``[decision] min_size_px``); their estimates count as absent. Raises TuneInputError naming
+    the file on bad input.
     """
     result_dir = Path(result_dir)
     if not result_dir.exists():
@@ -510,7 +518,7 @@ def load_tune_data(
     truth_m = r_truth[has_truth][order]
 
     frames_path = result_dir / "frames.parquet"
-    frames = read_checked_parquet(frames_path, _FRAMES_REQUIRED, _FRAMES_OPTIONAL + ("camera", "sensor"))
+    frames = read_checked_parquet(frames_path, _FRAMES_REQUIRED, _FRAMES_OPTIONAL + ("camera", "sensor", "comp_sx_px", "comp_sy_px"))
     f_id = column_as_numpy(frames, "run_id", frames_path, "int")
     f_avoid = column_as_numpy(frames, "avoid", frames_path, "bool")
     in_mode = f_avoid == bool(avoid)
@@ -530,6 +538,12 @@ def load_tune_data(
     columns = {}
     for name in _FRAMES_REQUIRED[3:] + tuple(c for c in _FRAMES_OPTIONAL if c in frames.column_names):
         columns[name] = column_as_numpy(frames, name, frames_path, "float")[order_f]
+    if min_size_px > 0 and "comp_sx_px" in frames.column_names and "comp_sy_px" in frames.column_names:
+        size = np.fmax(column_as_numpy(frames, "comp_sx_px", frames_path, "float"),
+                       column_as_numpy(frames, "comp_sy_px", frames_path, "float"))[order_f]
+        small = ~(size >= min_size_px)
+        for name in ("ttcpa_est_s", "cpa_h_est", "cpa_v_est"):
+            columns[name] = np.where(small, np.nan, columns[name])
     camera = column_as_numpy(frames, "camera", frames_path, "str")[order_f] if "camera" in frames.column_names else None
     return TuneData(
         result_dir=result_dir,
@@ -863,6 +877,7 @@ def tune(
     avoid: bool = False,
     sensor: str | None = None,
     data: TuneData | None = None,
+    min_size_px: float = DEFAULT_MIN_SIZE_PX,
 ) -> TuneResult:
     """Sweep threshold pairs over a campaign result folder and pick one (nothing is written).
 
@@ -878,8 +893,8 @@ def tune(
         raise ValueError(f"constraints: must be a TuneConstraints, got {type(constraints).__name__}")
     if data is None:
         data = load_tune_data(result_dir, collision_radius_m=collision_radius_m, truth_metric=truth_metric,
-                              avoid=avoid, sensor=sensor)
-    settings = TuneSettings(tg, hg, vg, data.collision_radius_m, data.truth_metric, data.avoid, data.sensor, constraints)
+                              avoid=avoid, sensor=sensor, min_size_px=min_size_px)
+    settings = TuneSettings(tg, hg, vg, data.collision_radius_m, data.truth_metric, data.avoid, data.sensor, constraints, min_size_px)
 
     grids = {FAMILY_H: hg, FAMILY_V: vg}
     rows: list[PairResult] = []
@@ -978,6 +993,7 @@ def tune_summary(result: TuneResult, outputs: TuneOutputs | None = None) -> dict
             "collision_radius_m": s.collision_radius_m,
             "truth_metric": s.truth_metric,
             "avoid": s.avoid,
+            "min_size_px": s.min_size_px,
             "sensor": s.sensor,
             "constraints": {k: _num(v) if isinstance(v, float) else v for k, v in asdict(s.constraints).items()},
         },
@@ -1282,6 +1298,8 @@ def add_tune_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPars
                         help="true CPA compared with the radius: 3D distance or horizontal (default distance)")
     parser.add_argument("--avoid", action="store_true", help="tune on the avoidance-flown rows instead of open loop")
     parser.add_argument("--sensor", default=None, help="only runs whose 'sensor' column has this value")
+    parser.add_argument("--min-size-px", type=_finite, default=DEFAULT_MIN_SIZE_PX, metavar="PX",
+                        help=f"estimates from smaller images cannot decide (default {DEFAULT_MIN_SIZE_PX:g}, as the loop's [decision] min_size_px)")
     parser.add_argument("--max-missed", type=_fraction, default=0.01, metavar="RATE",
                         help="recommended pair: missed rate at most this (default 0.01)")
     parser.add_argument("--max-false-alarm", type=_fraction, default=None, metavar="RATE",
@@ -1325,7 +1343,7 @@ def run_tune(ns: argparse.Namespace) -> int:
         constraints = TuneConstraints(max_missed_rate=ns.max_missed, min_warning_s=ns.min_warning_s,
                                       max_false_alarm_rate=ns.max_false_alarm, min_mean_warning_s=ns.min_mean_warning_s)
         result = tune(ns.result_dir, ns.ttcpa_grid, ns.cpa_h_grid, ns.cpa_v_grid, ns.collision_radius_m, constraints,
-                      truth_metric=ns.truth, avoid=ns.avoid, sensor=ns.sensor)
+                      truth_metric=ns.truth, avoid=ns.avoid, sensor=ns.sensor, min_size_px=ns.min_size_px)
         outputs = write_tune_outputs(result, ns.out, plots=not ns.no_plots)
     except ValueError as exc:
         print(f"encsim tune: error: {exc}", file=sys.stderr)
