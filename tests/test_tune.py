@@ -403,3 +403,19 @@ def test_synthetic_is_deterministic_and_consistent(tmp_path: Path) -> None:
     assert -frames["cpa_v_true"][0] * R_M == pytest.approx(runs["true_cpa_vertical_m"][i])
     dt = np.diff(np.asarray(frames["t_s"])[np.asarray(frames["run_id"]) == i])
     np.testing.assert_allclose(dt, 1 / 7.5)
+
+
+def test_estimates_from_small_images_cannot_decide(hand: Path) -> None:
+    """min_size_px (the loop's [decision] min_size_px): a frame whose compensated size is
+    below it counts as having no estimate."""
+    table = pq.read_table(hand / "frames.parquet")
+    t = table.column("t_s").to_numpy()
+    rid = table.column("run_id").to_numpy()
+    # Run 0's first crossing of 3 s (t = 0.2) is made from a 9 px image, the rest from 20 px.
+    size = np.where((rid == 0) & np.isclose(t, 0.2), 9.0, 20.0)
+    table = table.append_column("comp_sx_px", pa.array(size)).append_column("comp_sy_px", pa.array(size / 4))
+    pq.write_table(table, hand / "frames.parquet")
+    d = decide(load_tune_data(hand, min_size_px=12.0), TunePair("cpa_h", 3.0, 20.0))
+    np.testing.assert_allclose(d.decision_t_s[0], 0.3)  # decided one frame later, on the 2.5 s estimate
+    d0 = decide(load_tune_data(hand, min_size_px=0.0), TunePair("cpa_h", 3.0, 20.0))
+    np.testing.assert_allclose(d0.decision_t_s[0], 0.2)
