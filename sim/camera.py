@@ -352,9 +352,16 @@ def distance_above_visible_horizon_px(own: AircraftState, cam: CameraConfig, x_p
     s = math.sin(visible_horizon_dip_rad(h))
     phi, theta, psi = (float(a) for a in own.euler_rad)
     d = rot_cam_from_ned(phi, theta, psi, math.radians(cam.yaw_deg), math.radians(cam.pitch_deg), math.radians(cam.roll_deg)) @ _DOWN_NED
+    f = float(cam.focal_px)
+    if isinstance(x_px, (float, int)) and isinstance(y_px, (float, int)):
+        # Scalar fast path (the loop calls this per camera per frame): the same arithmetic.
+        x, y = float(x_px), float(y_px)
+        norm_p = math.sqrt(x * x + y * y + f * f)
+        big_f = s * norm_p - (d[0] * x + d[1] * y + d[2] * f)
+        g = math.hypot(s * x / norm_p - d[0], s * y / norm_p - d[1])
+        return float(big_f / g) if g > 1e-12 else math.copysign(math.inf, big_f)
     x = np.asarray(x_px, dtype=float)
     y = np.asarray(y_px, dtype=float)
-    f = float(cam.focal_px)
     norm_p = np.sqrt(x * x + y * y + f * f)
     big_f = s * norm_p - (d[0] * x + d[1] * y + d[2] * f)
     gx = s * x / norm_p - d[0]

@@ -295,3 +295,16 @@ def test_closed_loop_trajectory_log_grows_past_its_capacity():
     a, b = small.trajectories(), big.trajectories()
     assert len(a["t_s"]) == 100 and np.array_equal(a["rows"], b["rows"]) and np.array_equal(a["t_s"], b["t_s"])
     assert small.trajectory_table().equals(big.trajectory_table())
+
+
+def test_visible_horizon_distance_scalar_path_equals_array_path():
+    from sim.camera import CameraRig, distance_above_visible_horizon_px
+    from sim.state import AircraftState
+
+    own = AircraftState(0.0, np.array([0.0, 0.0, -120.0]), np.zeros(3), np.array([0.1, 0.05, 0.3]), np.zeros(3), 20.0)
+    for name in ("left", "right"):
+        cam = CameraRig()[name]
+        xs, ys = np.array([100.0, -575.0, 0.0, 600.0]), np.array([-30.0, 5.0, 0.0, 400.0])
+        arr = distance_above_visible_horizon_px(own, cam, xs, ys)
+        for x, y, a in zip(xs, ys, arr):
+            assert distance_above_visible_horizon_px(own, cam, float(x), float(y)) == pytest.approx(a, abs=1e-9)
