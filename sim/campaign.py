@@ -316,6 +316,10 @@ def run_campaign(
     return CampaignOutcome(out_dir, len(specs), n_before, len(records) - n_failed, n_failed, wall, sim_s, n_workers)
 
 
+#: Encounters queued on each Ray actor at a time.
+_TASKS_PER_ACTOR = 2
+
+
 def _ray_temp_dir() -> str:
     # Short path: Ray's unix sockets live under it and the socket path length is limited.
     d = Path(tempfile.gettempdir()) / f"encsim-ray-{os.getuid()}"
@@ -348,29 +352,33 @@ def _run_on_ray(camp: Campaign, todo: list[RunSpec], part_dir: Path, workers: in
             return self.core.run(spec, part_dir_s, max_retries)
 
     actors = [EncounterWorker.remote() for _ in range(n_workers)]
+    generation = [0] * n_workers
     queue = list(todo)
-    lost: dict[tuple[int, bool], int] = {}
-    inflight: dict[Any, tuple[int, RunSpec]] = {}
+    lost: dict[tuple, int] = {}
+    inflight: dict[Any, tuple[int, int, RunSpec]] = {}
     records = []
 
     def submit(i: int) -> None:
         spec = queue.pop(0)
-        inflight[actors[i].run.remote(spec, str(part_dir), camp.max_retries)] = (i, spec)
+        inflight[actors[i].run.remote(spec, str(part_dir), camp.max_retries)] = (i, generation[i], spec)
 
     try:
-        for i in range(n_workers):
-            if queue:
-                submit(i)
+        # Two tasks queued per actor: an actor runs them in order, so it starts the next
+        # encounter while the driver is still collecting the last one (no idle round trip).
+        for _ in range(_TASKS_PER_ACTOR):
+            for i in range(n_workers):
+                if queue:
+                    submit(i)
         while inflight:
             ready, _ = ray.wait(list(inflight), num_returns=1)
             ref = ready[0]
-            i, spec = inflight.pop(ref)
+            i, gen, spec = inflight.pop(ref)
             try:
                 records.append(ray.get(ref))
                 if bar:
                     bar.update(1)
             except (ray.exceptions.RayActorError, ray.exceptions.WorkerCrashedError) as exc:
-                key = (spec.run_id, spec.avoid)
+                key = (spec.run_id, spec.avoid, spec.sensor)
                 lost[key] = lost.get(key, 0) + 1
                 log.warning("worker lost during run %d (%s); %d tries", spec.run_id, type(exc).__name__, lost[key])
                 if lost[key] > camp.max_retries:
@@ -381,7 +389,9 @@ def _run_on_ray(camp: Campaign, todo: list[RunSpec], part_dir: Path, workers: in
                         bar.update(1)
                 else:
                     queue.insert(0, spec)
-                actors[i] = EncounterWorker.remote()
+                if gen == generation[i]:  # replace a lost actor once, not once per queued task
+                    actors[i] = EncounterWorker.remote()
+                    generation[i] += 1
             if queue:
                 submit(i)
     finally:
