@@ -141,10 +141,7 @@ def _write_part(part_dir: Path, spec: RunSpec, row: dict, frames) -> None:
     part_dir.mkdir(parents=True, exist_ok=True)
     stem = _part_stem(spec)
     if frames is not None and frames.num_rows:
-        ft = frames
-        ft = ft.append_column("run_id", pa.array([spec.run_id] * ft.num_rows, pa.int64()))
-        ft = ft.append_column("avoid", pa.array([spec.avoid] * ft.num_rows, pa.bool_()))
-        ft = ft.append_column("sensor", pa.array([spec.sensor or spec.scenario.section("sensor").kind] * ft.num_rows, pa.string()))
+        ft = tag_frames(frames, spec.run_id, spec.avoid, spec.sensor or spec.scenario.section("sensor").kind)
         tmp = part_dir / f".{stem}.frames.parquet.tmp"
         pq.write_table(ft, tmp)
         os.replace(tmp, part_dir / f"{stem}.frames.parquet")
@@ -159,38 +156,57 @@ def _done_parts(part_dir: Path) -> set[str]:
     return {p.name[: -len(".run.json")] for p in part_dir.glob("*.run.json")}
 
 
-def consolidate(out_dir: Path) -> tuple[int, int]:
-    """Merge the part files into runs.parquet and frames.parquet, sorted by run."""
+def tag_frames(frames, run_id: int, avoid: bool, sensor: str):
+    """An encounter's frame table with the columns that tell it apart in a results folder."""
     import pyarrow as pa
-    import pyarrow.parquet as pq
 
-    part_dir = out_dir / "parts"
-    rows = [json.loads(p.read_text()) for p in sorted(part_dir.glob("*.run.json"))]
-    rows.sort(key=lambda r: (r["run_id"], r["avoid"], str(r.get("sensor"))))
+    n = frames.num_rows
+    frames = frames.append_column("run_id", pa.array([run_id] * n, pa.int64()))
+    frames = frames.append_column("avoid", pa.array([avoid] * n, pa.bool_()))
+    return frames.append_column("sensor", pa.array([sensor] * n, pa.string()))
+
+
+def runs_table(rows: list[dict]):
+    """runs.parquet from run rows (:func:`run_row`): sorted by run, avoid mode and sensor;
+    columns bookkeeping first, then parameters, then outcomes."""
+    import pyarrow as pa
+
+    rows = sorted(rows, key=lambda r: (r["run_id"], r["avoid"], str(r.get("sensor"))))
     columns: list[str] = []
     for r in rows:
-        for k in r:
-            if k not in columns:
-                columns.append(k)
-    # Stable column order: bookkeeping, parameters, outcomes.
+        columns.extend(k for k in r if k not in columns)
     head = ["run_id", "seed", "avoid", "status", "attempts"]
     params = sorted(c for c in columns if c.startswith("p_"))
     rest = sorted(c for c in columns if c not in head and not c.startswith("p_"))
     data = {c: [r.get(c) for r in rows] for c in head + params + rest if any(c in r for r in rows)}
-    table = pa.table({c: _column(v) for c, v in data.items()})
-    _atomic_parquet(table, out_dir / "runs.parquet")
+    return pa.table({c: _column(v) for c, v in data.items()})
+
+
+def frames_table(tables: list):
+    """frames.parquet from tagged frame tables (:func:`tag_frames`): sorted by run, sensor,
+    avoid mode and time, those columns first."""
+    import pyarrow as pa
+
+    ft = pa.concat_tables(tables, promote_options="default")
+    keys = [ft.column("t_s").to_numpy(), ft.column("avoid").to_numpy()]
+    if "sensor" in ft.column_names:
+        keys.append(np.asarray(ft.column("sensor").to_pylist(), dtype=object).astype(str))
+    ft = ft.take(pa.array(np.lexsort(tuple(keys) + (ft.column("run_id").to_numpy(),))))
+    lead = ["run_id", "avoid"] + (["sensor"] if "sensor" in ft.column_names else []) + ["t_s"]
+    return ft.select(lead + [c for c in ft.column_names if c not in lead])
+
+
+def consolidate(out_dir: Path) -> tuple[int, int]:
+    """Merge the part files into runs.parquet and frames.parquet, sorted by run."""
+    import pyarrow.parquet as pq
+
+    part_dir = out_dir / "parts"
+    rows = [json.loads(p.read_text()) for p in sorted(part_dir.glob("*.run.json"))]
+    _atomic_parquet(runs_table(rows), out_dir / "runs.parquet")
     frame_files = sorted(part_dir.glob("*.frames.parquet"))
     n_frames = 0
     if frame_files:
-        tables = [pq.read_table(f) for f in frame_files]
-        ft = pa.concat_tables(tables, promote_options="default")
-        keys = [ft.column("t_s").to_numpy(), ft.column("avoid").to_numpy()]
-        if "sensor" in ft.column_names:
-            keys.append(np.asarray(ft.column("sensor").to_pylist(), dtype=object).astype(str))
-        idx = np.lexsort(tuple(keys) + (ft.column("run_id").to_numpy(),))
-        ft = ft.take(pa.array(idx))
-        lead = ["run_id", "avoid"] + (["sensor"] if "sensor" in ft.column_names else []) + ["t_s"]
-        ft = ft.select(lead + [c for c in ft.column_names if c not in lead])
+        ft = frames_table([pq.read_table(f) for f in frame_files])
         n_frames = ft.num_rows
         _atomic_parquet(ft, out_dir / "frames.parquet")
     return len(rows), n_frames

@@ -569,9 +569,7 @@ def write_result_folder(out_dir: Path, manifest: dict, runs: Sequence[tuple[int,
     """Write ``manifest.json``, ``runs.parquet``, ``frames.parquet`` (laid out as
     sim/campaign.py consolidates them) and ``summary.json``. ``runs``: ``(run_id, seed,
     avoid, summary, frames_table)`` per encounter."""
-    import pyarrow as pa
-
-    from .campaign import _atomic_parquet, _column, run_row
+    from .campaign import _atomic_parquet, frames_table, run_row, runs_table, tag_frames
     from .results import json_default
 
     out = Path(out_dir)
@@ -594,27 +592,9 @@ def write_result_folder(out_dir: Path, manifest: dict, runs: Sequence[tuple[int,
             if (out / derived).is_dir():
                 shutil.rmtree(out / derived)
     rows = [run_row(_RunKey(rid, seed, avoid, s["sensor"]), s, "ok", 1) for rid, seed, avoid, s, _ in runs]
-    for r, (_, _, _, s, _) in zip(rows, runs):
-        r["sensor"] = s["sensor"]
-    rows.sort(key=lambda r: (r["run_id"], r["avoid"]))
-    columns: list[str] = []
-    for r in rows:
-        columns.extend(k for k in r if k not in columns)
-    head = ["run_id", "seed", "avoid", "status", "attempts", "sensor"]
-    rest = sorted(c for c in columns if c not in head)
-    _atomic_parquet(pa.table({c: _column([r.get(c) for r in rows]) for c in head + rest}), out / "runs.parquet")
-    tables = []
-    for rid, _, avoid, s, ft in runs:
-        ft = ft.append_column("run_id", pa.array([rid] * ft.num_rows, pa.int64()))
-        ft = ft.append_column("avoid", pa.array([avoid] * ft.num_rows, pa.bool_()))
-        ft = ft.append_column("sensor", pa.array([s["sensor"]] * ft.num_rows, pa.string()))
-        tables.append(ft)
-    ft = pa.concat_tables(tables, promote_options="default")
-    idx = np.lexsort((ft.column("t_s").to_numpy(), ft.column("avoid").to_numpy(), ft.column("run_id").to_numpy()))
-    ft = ft.take(pa.array(idx))
-    lead = ["run_id", "avoid", "sensor", "t_s"]
-    ft = ft.select(lead + [c for c in ft.column_names if c not in lead])
-    _atomic_parquet(ft, out / "frames.parquet")
+    _atomic_parquet(runs_table(rows), out / "runs.parquet")
+    tables = [tag_frames(ft, rid, avoid, s["sensor"]) for rid, _, avoid, s, ft in runs]
+    _atomic_parquet(frames_table(tables), out / "frames.parquet")
     for name, obj in (("summary.json", summary), ("manifest.json", manifest)):
         tmp = out / f".{name}.tmp"
         tmp.write_text(json.dumps(obj, indent=2, default=json_default) + "\n")
