@@ -37,6 +37,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from .analytic_sensor import AnalyticSensorModel, detection_probability, quantise_box
+from .tune import TuneInputError, column_as_numpy
 
 __all__ = ["CalibrationError", "CalibrationData", "CalibrationResult", "load_calibration_data", "fit_model",
            "residual_table", "write_model", "add_calibrate_arguments", "run_calibrate"]
@@ -126,6 +127,8 @@ def _sensor_of(folder: Path) -> str | None:
 def load_calibration_data(folders: Sequence[str | Path], width_px: int = 1280, height_px: int = 960, margin_px: float = 2.0) -> CalibrationData:
     """Frames of rendered runs whose true box lies wholly inside the image (``margin_px``
     from the edges), in front of the camera. Raises CalibrationError on bad input."""
+    import pyarrow as pa
+
     if not folders:
         raise CalibrationError("no input folders given")
     cols: dict[str, list[np.ndarray]] = {c: [] for c in REQUIRED + ("true_above_horizon_px",)}
@@ -141,14 +144,15 @@ def load_calibration_data(folders: Sequence[str | Path], width_px: int = 1280, h
             if c not in table.column_names:
                 cols[c].append(np.full(table.num_rows, np.nan))
                 continue
-            arr = table.column(c).to_numpy(zero_copy_only=False)
-            if c == "true_visible":
-                arr = np.asarray([bool(v) if v is not None else False for v in arr])
-            else:
-                arr = np.asarray([np.nan if v is None else v for v in arr], float) if arr.dtype == object else arr.astype(float)
-            cols[c].append(arr)
+            try:
+                if c == "true_visible":
+                    cols[c].append(table.column(c).fill_null(False).to_numpy(zero_copy_only=False).astype(bool))
+                else:
+                    cols[c].append(column_as_numpy(table, c, path, "float"))
+            except (TuneInputError, pa.ArrowException) as exc:
+                raise CalibrationError(str(exc) if isinstance(exc, TuneInputError) else f"{path}: column {c}: {exc}") from None
     data = {c: np.concatenate(v) for c, v in cols.items()}
-    vis = data["true_visible"].astype(bool)
+    vis = data["true_visible"]
     tx, ty, tsx, tsy = data["true_x_px"], data["true_y_px"], data["true_sx_px"], data["true_sy_px"]
     finite = np.isfinite(tx) & np.isfinite(ty) & np.isfinite(tsx) & np.isfinite(tsy)
     inside = finite & (np.abs(tx) + tsx / 2 < width_px / 2 - margin_px) & (np.abs(ty) + tsy / 2 < height_px / 2 - margin_px)
@@ -175,14 +179,14 @@ def _quantised(data: CalibrationData, quantum: float) -> np.ndarray:
     return out
 
 
-def _fit_logistic(size: np.ndarray, hit: np.ndarray, survive: np.ndarray) -> tuple[float, float, float]:
-    """Maximum-likelihood (S50, scale, p_max) of p = p_max / (1 + exp(-(S - S50) / scale)),
-    times a known factor ``survive`` (ones: the logistic is the whole detection probability)."""
+def _fit_logistic(size: np.ndarray, hit: np.ndarray) -> tuple[float, float, float]:
+    """(S50, scale, p_max) of p = p_max / (1 + exp(-(S - S50) / scale)) by maximum likelihood
+    over frames of larger side ``size`` detected (``hit``) or not."""
     from scipy.optimize import minimize
 
     def nll(theta):
         s50, log_scale, logit_pmax = theta
-        p = survive * (1.0 / (1.0 + math.exp(-logit_pmax))) / (1.0 + np.exp(-(size - s50) / math.exp(log_scale)))
+        p = (1.0 / (1.0 + math.exp(-logit_pmax))) / (1.0 + np.exp(-(size - s50) / math.exp(log_scale)))
         p = np.clip(p, 1e-9, 1 - 1e-9)
         return -float(np.sum(hit * np.log(p) + (~hit) * np.log1p(-p)))
 
@@ -266,7 +270,7 @@ def fit_model(data: CalibrationData, base: AnalyticSensorModel | None = None, ga
         notes.append(f"detection probability not constrained ({n_hit_sky} detected, {n_miss_sky} missed frames above the "
                      "horizon rule; need 10 of each): kept the base model's; add runs that start farther away")
     else:
-        s50, scale, p_max = _fit_logistic(s_max[sky], hit[sky], np.ones(int(sky.sum())))
+        s50, scale, p_max = _fit_logistic(s_max[sky], hit[sky])
     ex, ey = dx[hit] - q[hit, 0], dy[hit] - q[hit, 1]
     cbx, cby = float(np.median(ex)), float(np.median(ey))
     c_sigma = float(np.sqrt(np.mean(np.concatenate([ex - cbx, ey - cby]) ** 2)))

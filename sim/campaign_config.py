@@ -202,7 +202,7 @@ class AgreementBands:
     min_declared: int = 5
 
 
-def _parse_agreement(source: str, table: Any) -> AgreementBands:
+def parse_agreement(source: str, table: Any) -> AgreementBands:
     if not isinstance(table, dict):
         raise ConfigError(source, "agreement", f"expected a table, got {table!r}")
     known = {f.name for f in fields(AgreementBands)}
@@ -331,7 +331,7 @@ def load_campaign(name_or_path: str | Path, *, runs: int | None = None, sensor: 
         if kind not in ("rendered", "analytic", "none"):
             raise ConfigError(source, "sensor", f"must be one of ['rendered', 'analytic', 'none'] (or a list of them), got {kind!r}")
     sensor_kind = "+".join(sensors)
-    agreement = _parse_agreement(source, data.get("agreement", {}))
+    agreement = parse_agreement(source, data.get("agreement", {}))
     avoidance = data.get("avoidance", "off")
     if avoidance not in ("off", "on", "paired"):
         raise ConfigError(source, "avoidance", f"must be one of ['off', 'on', 'paired'], got {avoidance!r}")

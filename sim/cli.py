@@ -52,7 +52,7 @@ def _cmd_run(args) -> int:
     try:
         result = run_encounter(
             scenario, seed=seed, sensor=args.sensor, avoid=not args.no_avoid, progress=progress, video_path=args.video,
-            **({"record_dir": args.record_frames} if args.record_frames is not None else {}),
+            record_dir=args.record_frames,
         )
     finally:
         if progress is not None:

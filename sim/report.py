@@ -232,10 +232,10 @@ def _agreement_section(result_dir: Path, per: dict, manifest: dict) -> str:
     """The agreement check of the two sensors against the campaign's bands (sim/agreement.py);
     also written to report/agreement.json."""
     from .agreement import agreement_summary
-    from .campaign_config import _parse_agreement
+    from .campaign_config import parse_agreement
 
     config = manifest.get("config") or {}
-    bands = _parse_agreement(str(result_dir / "manifest.json"), config.get("agreement", {}))
+    bands = parse_agreement(str(result_dir / "manifest.json"), config.get("agreement", {}))
     ag = agreement_summary(per, TABLE7_PAIRS, bands)
     out = result_dir / "report"
     out.mkdir(parents=True, exist_ok=True)
