@@ -169,8 +169,10 @@ class AnalyticSensor:
         self.vertices = np.asarray(intruder_vertices_body_m, float)
         self.model = model
 
-    def observe(self, t_s: float, own, intruder, rng: np.random.Generator, cameras=None, boxes=None) -> dict:
-        """``{camera: FrameDetections}`` for one capture instant."""
+    def observe(self, t_s: float, own, intruder, rng: np.random.Generator, cameras=None, boxes=None, above_horizon_px=None) -> dict:
+        """``{camera: FrameDetections}`` for one capture instant. ``boxes`` and
+        ``above_horizon_px`` (per camera: the true boxes and their centres' distance above the
+        visible horizon) may be passed in when the caller has them already."""
         from detector.base import Detection, FrameDetections
 
         from .camera import distance_above_visible_horizon_px, silhouette_box
@@ -187,7 +189,8 @@ class AnalyticSensor:
             visible = box.in_front and box.in_image
             if visible and m.sky_only and own is not None:
                 # The detector masks the ground up to the visible (dipped) horizon plus a margin.
-                visible = distance_above_visible_horizon_px(own, cam, box.x_px, box.y_px) >= m.horizon_margin_px
+                above = above_horizon_px[name] if above_horizon_px is not None else distance_above_visible_horizon_px(own, cam, box.x_px, box.y_px)
+                visible = above >= m.horizon_margin_px
             if visible:
                 half_w, half_h = cam.width_px / 2.0, cam.height_px / 2.0
                 edges = (max(box.x_min_px, -half_w), min(box.x_max_px, half_w), max(box.y_min_px, -half_h), min(box.y_max_px, half_h))

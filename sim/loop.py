@@ -477,8 +477,12 @@ class _Perception:
                 self.timing["detect"] += t0 - t1
                 images[n] = img
         boxes = self.silhouettes.boxes(own, intr, self.camera_names)
+        # Distance of each visible true centre above the visible horizon: the analytic
+        # sensor's sky rule and the calibration column.
+        above = {n: distance_above_visible_horizon_px(own, self.rig.cameras[n], b.x_px, b.y_px)
+                 for n, b in boxes.items() if b.in_front and b.in_image}
         if frames is None:
-            frames = self.analytic.observe(t, own, intr, self.rng, cameras=self.camera_names, boxes=boxes)
+            frames = self.analytic.observe(t, own, intr, self.rng, cameras=self.camera_names, boxes=boxes, above_horizon_px=above)
             t1 = time.perf_counter()
             self.timing["detect"] += t1 - t0
             t0 = t1
@@ -550,9 +554,8 @@ class _Perception:
                 "own_psi_rad": own.psi_rad,
                 "bank_cmd_rad": _f(bank_cmd),
             }
-            if box.in_front and box.in_image:
-                # Distance of the true centre above the visible horizon (calibration).
-                row["true_above_horizon_px"] = _f(distance_above_visible_horizon_px(own, self.rig.cameras[n], box.x_px, box.y_px))
+            if n in above:
+                row["true_above_horizon_px"] = _f(above[n])
             near = _nearest_detection(fd.detections, box)
             if near is not None:
                 # The camera's detection nearest the true box, tracked or not (calibration).
