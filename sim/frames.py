@@ -51,7 +51,7 @@ __all__ = [
 CB_FROM_BODY = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
 
 
-#: Scalar types of the fast (math, cached) paths below; anything else takes the numpy path.
+#: Scalar types of the math fast path below; anything else takes the numpy path.
 _SCALARS = frozenset((float, int, np.float64))
 
 
@@ -75,25 +75,44 @@ def rot_ned_from_body(phi_rad: float, theta_rad: float, psi_rad: float) -> np.nd
     )
 
 
+def _memo_rotation(maxsize: int):
+    """For rotations asked for again and again with the same scalar arguments (a rig's few
+    fixed mountings, one track course per encounter, one own attitude per camera frame that
+    every stage asks for): calls with hashable (scalar) arguments are computed once, kept
+    read-only in an LRU cache, and return a fresh copy; array arguments, which do not hash,
+    are computed as they are."""
+
+    def wrap(compute):
+        cached = functools.lru_cache(maxsize=maxsize)(lambda *args: _read_only(compute(*args)))
+
+        @functools.wraps(compute)
+        def rotation(*args, **kwargs):
+            if kwargs:
+                return compute(*args, **kwargs)
+            try:
+                return cached(*args).copy()
+            except TypeError:  # array arguments: not hashable, computed as they are
+                return compute(*args)
+
+        return rotation
+
+    return wrap
+
+
+def _read_only(r: np.ndarray) -> np.ndarray:
+    r.flags.writeable = False
+    return r
+
+
 def rot_cam_from_cb(beta_c_rad: float, pitch_c_rad: float = 0.0, roll_c_rad: float = 0.0) -> np.ndarray:
     """Rotation mapping camera-style body vectors to camera vectors for a mounting.
 
     Yaw alone gives theory.md's ``Xc = X cos b - Z sin b, Yc = Y, Zc = X sin b + Z cos b``.
     """
-    if type(beta_c_rad) in _SCALARS and type(pitch_c_rad) in _SCALARS and type(roll_c_rad) in _SCALARS:
-        # A rig has a few fixed mountings, asked for at every frame (camera poses, horizon,
-        # egomotion compensation, rays): computed once each, a fresh copy returned.
-        return _rot_cam_from_cb_cached(float(beta_c_rad), float(pitch_c_rad), float(roll_c_rad)).copy()
     return _rot_cam_from_cb(beta_c_rad, pitch_c_rad, roll_c_rad)
 
 
-@functools.lru_cache(maxsize=256)
-def _rot_cam_from_cb_cached(beta_c_rad: float, pitch_c_rad: float, roll_c_rad: float) -> np.ndarray:
-    r = _rot_cam_from_cb(beta_c_rad, pitch_c_rad, roll_c_rad)
-    r.flags.writeable = False
-    return r
-
-
+@_memo_rotation(256)
 def _rot_cam_from_cb(beta_c_rad, pitch_c_rad, roll_c_rad) -> np.ndarray:
     cb, sb = np.cos(beta_c_rad), np.sin(beta_c_rad)
     yaw = np.array([[cb, 0.0, -sb], [0.0, 1.0, 0.0], [sb, 0.0, cb]])
@@ -105,43 +124,16 @@ def _rot_cam_from_cb(beta_c_rad, pitch_c_rad, roll_c_rad) -> np.ndarray:
     return roll @ pitch @ yaw
 
 
+@_memo_rotation(256)
 def rot_ned_from_traj(course_rad: float) -> np.ndarray:
     """Rotation mapping trajectory-frame (X right, Y down, Z along track) vectors to NED."""
-    if type(course_rad) in _SCALARS:
-        # One track course per encounter, asked for at every frame (truth, compensation).
-        return _rot_ned_from_traj_cached(float(course_rad)).copy()
-    return _rot_ned_from_traj(course_rad)
-
-
-@functools.lru_cache(maxsize=256)
-def _rot_ned_from_traj_cached(course_rad: float) -> np.ndarray:
-    r = _rot_ned_from_traj(course_rad)
-    r.flags.writeable = False
-    return r
-
-
-def _rot_ned_from_traj(course_rad) -> np.ndarray:
     # A level body with heading = course, expressed in cb axes.
     return rot_ned_from_body(0.0, 0.0, course_rad) @ CB_FROM_BODY.T
 
 
+@_memo_rotation(16)
 def rot_cb_from_ned(phi_rad: float, theta_rad: float, psi_rad: float) -> np.ndarray:
     """Rotation mapping NED vectors to camera-style body vectors."""
-    if type(phi_rad) in _SCALARS and type(theta_rad) in _SCALARS and type(psi_rad) in _SCALARS:
-        # One own attitude per camera frame, asked for by every stage (true boxes, horizon,
-        # tracker, egomotion compensation): the last few are kept, a fresh copy returned.
-        return _rot_cb_from_ned_cached(float(phi_rad), float(theta_rad), float(psi_rad)).copy()
-    return _rot_cb_from_ned(phi_rad, theta_rad, psi_rad)
-
-
-@functools.lru_cache(maxsize=16)
-def _rot_cb_from_ned_cached(phi_rad: float, theta_rad: float, psi_rad: float) -> np.ndarray:
-    r = _rot_cb_from_ned(phi_rad, theta_rad, psi_rad)
-    r.flags.writeable = False
-    return r
-
-
-def _rot_cb_from_ned(phi_rad, theta_rad, psi_rad) -> np.ndarray:
     return CB_FROM_BODY @ rot_ned_from_body(phi_rad, theta_rad, psi_rad).T
 
 
