@@ -17,7 +17,7 @@ from dataclasses import dataclass, replace
 from .config import spec
 from .scenario import register_section
 
-__all__ = ["AvoidanceConfig", "AvoidanceState", "AvoidCommand", "step_avoidance", "turn_radius_m", "miss_after_turn_m"]
+__all__ = ["AvoidanceConfig", "AvoidanceState", "AvoidCommand", "step_avoidance", "hold_time_s", "turn_radius_m", "miss_after_turn_m"]
 
 G_MPS2 = 9.80665
 
@@ -73,11 +73,7 @@ def step_avoidance(
     vertical direction in vertical mode (climb when the intruder is below).
     """
     if state.phase == "idle" and decision is not None and getattr(decision, "collision", False) and cfg.enabled:
-        hold = cfg.hold_s
-        if cfg.hold == "until_cpa":
-            ttcpa = getattr(decision, "ttcpa_est_s", None)
-            if ttcpa is not None and math.isfinite(ttcpa):
-                hold = min(cfg.hold_s, max(0.0, ttcpa) + cfg.cpa_margin_s)
+        hold = hold_time_s(cfg, decision)
         state = AvoidanceState(
             phase="manoeuvre",
             start_t_s=t_s,
@@ -97,6 +93,17 @@ def step_avoidance(
         # Back to the original track (the track law brings it back; vertical offset kept 0).
         return state, AvoidCommand("track")
     return state, AvoidCommand("track")
+
+
+def hold_time_s(cfg: AvoidanceConfig, decision) -> float:
+    """How long a manoeuvre started on ``decision`` is held: ``hold_s``, or with
+    ``hold = "until_cpa"`` the estimated TTCPA plus ``cpa_margin_s`` when that is shorter."""
+    hold = cfg.hold_s
+    if cfg.hold == "until_cpa":
+        ttcpa = getattr(decision, "ttcpa_est_s", None)
+        if ttcpa is not None and math.isfinite(ttcpa):
+            hold = min(cfg.hold_s, max(0.0, ttcpa) + cfg.cpa_margin_s)
+    return hold
 
 
 def turn_radius_m(airspeed_mps: float, bank_rad: float) -> float:

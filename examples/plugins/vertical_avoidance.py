@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from sim.avoidance import AvoidanceConfig, AvoidanceState, AvoidCommand
+from sim.avoidance import AvoidanceConfig, AvoidanceState, AvoidCommand, hold_time_s
 
 __all__ = ["ClimbFirstAvoidance", "make_avoidance"]
 
@@ -42,10 +42,7 @@ class ClimbFirstAvoidance:
         intruder_below: bool | None = None,
     ) -> tuple[AvoidanceState, AvoidCommand]:
         if state.phase == "idle" and cfg.enabled and decision is not None and getattr(decision, "collision", False):
-            hold = cfg.hold_s
-            ttcpa = getattr(decision, "ttcpa_est_s", None)
-            if cfg.hold == "until_cpa" and ttcpa is not None and math.isfinite(ttcpa):
-                hold = min(cfg.hold_s, max(0.0, ttcpa) + cfg.cpa_margin_s)
+            hold = hold_time_s(cfg, decision)  # the built-in avoidance's hold rule
             cpa_v = getattr(decision, "cpa_v_est", None)
             above = cpa_v is not None and math.isfinite(cpa_v) and cpa_v < -self.level_band
             state = AvoidanceState(phase="manoeuvre", start_t_s=t_s, end_t_s=t_s + hold, side=decision.side,
