@@ -126,15 +126,19 @@ class Campaign:
     base_data: dict[str, Any]
     runs: int
     root_seed: int
-    sensor: str  # the sensors joined by "+" (manifest)
+    #: The sensors every encounter is flown with (same seed and parameters for each).
+    sensors: tuple[str, ...]
     avoidance: str
     max_retries: int
     params: tuple[ParamDist, ...]
     raw: dict[str, Any] = field(default_factory=dict)
-    #: The sensors every encounter is flown with (same seed and parameters for each).
-    sensors: tuple[str, ...] = ()
     #: Agreement bands between two sensors' rates (``[agreement]``, docs/analytic_sensor.md).
     agreement: "AgreementBands | None" = None
+
+    @property
+    def sensor(self) -> str:
+        """The sensors joined by "+" (the manifest's ``sensor``)."""
+        return "+".join(self.sensors)
 
     @property
     def grid(self) -> list[ParamDist]:
@@ -160,12 +164,11 @@ class Campaign:
                     params[p.name] = p.sample(rng)
             seed = int(sim_seq.generate_state(1, dtype=np.uint32)[0])
             modes = {"off": [False], "on": [True], "paired": [False, True]}[self.avoidance]
-            sensors = self.sensors or (self.sensor,)
-            for sensor in sensors:
+            for sensor in self.sensors:
                 scenario = self.scenario_for(params, seed, f"{self.source} (run {i})", sensor=sensor)
                 for avoid in modes:
                     specs.append(RunSpec(run_id=i, seed=seed, params=params, scenario=scenario, avoid=avoid,
-                                         sensor=sensor, multi_sensor=len(sensors) > 1))
+                                         sensor=sensor, multi_sensor=len(self.sensors) > 1))
         return specs
 
     def scenario_for(self, params: dict[str, Any], seed: int, source: str, sensor: str | None = None) -> Scenario:
@@ -176,7 +179,7 @@ class Campaign:
             path = next(p.path for p in self.params if p.name == name)
             section, key = path.split(".", 1)
             data.setdefault(section, {})[key] = value
-        kind = sensor or (self.sensors[0] if self.sensors else self.sensor)
+        kind = sensor or self.sensors[0]
         if "sensor" in data or kind:
             data.setdefault("sensor", {})["kind"] = kind
         return scenario_from_dict(data, source=source)
@@ -330,7 +333,6 @@ def load_campaign(name_or_path: str | Path, *, runs: int | None = None, sensor: 
     for kind in sensors:
         if kind not in ("rendered", "analytic", "none"):
             raise ConfigError(source, "sensor", f"must be one of ['rendered', 'analytic', 'none'] (or a list of them), got {kind!r}")
-    sensor_kind = "+".join(sensors)
     agreement = parse_agreement(source, data.get("agreement", {}))
     avoidance = data.get("avoidance", "off")
     if avoidance not in ("off", "on", "paired"):
@@ -353,7 +355,6 @@ def load_campaign(name_or_path: str | Path, *, runs: int | None = None, sensor: 
         base_data=base_data,
         runs=n,
         root_seed=seed,
-        sensor=sensor_kind,
         avoidance=avoidance,
         max_retries=retries,
         params=params,
