@@ -3,11 +3,14 @@ avoidance, for the rendered and the analytic sensor and flight only; where the t
 (render stages: background = the draw, or the fast path's ground draw and sky composite with
 its sky keys; intruder patch; optics; sensor).
 
-    python bench/bench_encounter.py [--duration-s 40] [--full-render]
+    python bench/bench_encounter.py [--duration-s 40] [--full-render] [--overlap]
 
 ``--full-render`` also runs the rendered loop with ``[render] fast_path = false`` (every frame
-drawn in full). Prints one JSON object on its last line.
-
+drawn in full); ``--overlap`` also runs it with ``[render] overlap_cameras = true`` (a camera's
+chain and detection in a second thread while the next camera is drawn; the default draws,
+finishes and detects each camera before the next). With the overlap the stages' times are each
+thread's own and may add up to more than the wall time: the time split then gives
+``overlapped_s`` (stages minus wall, > 0) instead of ``flight_and_loop``.
 Prints one JSON object on its last line.
 """
 
@@ -28,6 +31,7 @@ def main() -> None:
     ap.add_argument("--duration-s", type=float, default=40.0)
     ap.add_argument("--skip-rendered", action="store_true")
     ap.add_argument("--full-render", action="store_true", help="also the rendered loop without the fast path")
+    ap.add_argument("--overlap", action="store_true", help="also the rendered loop with the cameras overlapped")
     args = ap.parse_args()
     import os
 
@@ -38,14 +42,16 @@ def main() -> None:
 
     base = replace(load_scenario("paper_close"), duration_s=args.duration_s)
     out: dict = {"scenario": "paper_close", "sim_s": args.duration_s, "load_average": [round(x, 2) for x in os.getloadavg()]}
-    runs = [("none", "none", True), ("analytic", "analytic", True)]
+    runs = [("none", "none", True, False), ("analytic", "analytic", True, False)]
     if not args.skip_rendered:
-        runs.append(("rendered", "rendered", True))
+        runs.append(("rendered", "rendered", True, False))
+        if args.overlap:
+            runs.append(("rendered_overlapped", "rendered", True, True))
         if args.full_render:
-            runs.append(("rendered_full", "rendered", False))
+            runs.append(("rendered_full", "rendered", False, False))
     ctx = EncounterContext()
-    for label, sensor, fast in runs:
-        s = replace(base, sections={**base.sections, "render": RenderConfig(fast_path=fast)})
+    for label, sensor, fast, overlap in runs:
+        s = replace(base, sections={**base.sections, "render": RenderConfig(fast_path=fast, overlap_cameras=overlap)})
         renderer = None
         if sensor == "rendered":
             renderer = scenario_renderer(s, ctx)  # context creation is a one-off per worker process
@@ -60,7 +66,11 @@ def main() -> None:
         out[f"{label}_realtime_factor"] = round(args.duration_s / wall, 2)
         if "timing_s" in r.summary:
             t = dict(r.summary["timing_s"])
-            t["flight_and_loop"] = round(wall - sum(t.values()), 3)
+            rest = wall - sum(t.values())
+            if rest >= 0.0 or not overlap:
+                t["flight_and_loop"] = round(rest, 3)
+            else:
+                t["overlapped_s"] = round(-rest, 3)
             out[f"{label}_time_split_s"] = t
         if renderer is not None:
             out[f"{label}_render_stages_s"] = {k: round(v - before.get(k, 0.0), 3) for k, v in renderer.timing_s.items()}

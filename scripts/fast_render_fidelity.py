@@ -51,11 +51,13 @@ def run_preset(ctx, scenario, preset: str, seed: int, stride: int, min_range_m: 
     from sim.sensors.render.fast import RenderConfig
 
     scene = replace(scenario.scene, preset=preset, **scenario.scene.PRESETS[preset])
-    sc = replace(scenario, seed=seed, sections={**scenario.sections, "scene": scene, "render": RenderConfig(fast_path=True)})
+    # The cameras drawn and finished one after the other, so that the loop's frames pass through
+    # r.render_frame (hooked below); the overlapped sensor gives the same frames (tests/test_fast_render.py).
+    sc = replace(scenario, seed=seed, sections={**scenario.sections, "scene": scene, "render": RenderConfig(fast_path=True, overlap_cameras=False)})
     r = scenario_renderer(sc, ctx)
     det = Detector(sc.detector)
     mounts = {n: mount_from(r.camera(n), n) for n in r.cameras}
-    fast_cfg, full_cfg = r.render_cfg, RenderConfig(fast_path=False)
+    fast_cfg, full_cfg = r.render_cfg, RenderConfig(fast_path=False, overlap_cameras=False)
     rows = []
     counter: dict[str, int] = {}
     render_fast = r.render_frame

@@ -149,3 +149,70 @@ def test_fast_frames_match_the_full_draw(preset, paper_renderer):
     assert (keys >= 1) if preset == "clear" else (keys == 0)
     assert max(diffs) < 0.5
     assert n_big / n_px < 1e-3
+
+
+class _FakeRenderer:
+    """The RenderedSensor's view of a renderer, without GL: a raw frame per camera, and a
+    chain whose bytes depend on the generator's state and on the frames finished before."""
+
+    def __init__(self, overlap):
+        self.render_cfg = RenderConfig(overlap_cameras=overlap)
+        self.finished = []
+
+    def render_raw(self, own, intruder, camera_name, quality="fast"):
+        return (camera_name, float(own.t_s))
+
+    def finish_frame(self, raw, rng):
+        self.finished.append(raw[0])
+        return np.full((4, 4), len(self.finished), np.uint8) + rng.integers(0, 100, (4, 4)).astype(np.uint8)
+
+    def render_frame(self, own, intruder, camera_name, rng=None):
+        return self.finish_frame(self.render_raw(own, intruder, camera_name), rng)
+
+
+class _FakeDetector:
+    def detect(self, img, t_s, mount, euler_rad):
+        return (t_s, int(img.sum()))
+
+
+def test_overlapped_cameras_give_the_sequential_frames_in_order():
+    """The rendered sensor's overlapped path (chain and detection in a second thread) draws
+    the noise in camera order and returns what the sequential loop returns."""
+    from sim.sensors.rendered import RenderedSensor
+
+    out = {}
+    for overlap in (False, True):
+        r = _FakeRenderer(overlap)
+        s = RenderedSensor(r, _FakeDetector(), {"left": None, "right": None}, ("left", "right"))
+        rng = np.random.default_rng(5)
+        frames = [s.observe(0.1 * k, _own((0.0, 0.0, 0.0)), None, rng, None) for k in range(6)]
+        out[overlap] = ([f.detections for f in frames], [{n: f.images[n].tolist() for n in f.images} for f in frames], r.finished,
+                        rng.integers(0, 1 << 30))
+    assert out[True] == out[False]
+    assert out[True][2] == ["left", "right"] * 6
+
+
+@pytest.mark.slow
+def test_overlapped_cameras_fly_the_same_rendered_encounter(paper_renderer):
+    """A short rendered closed loop gives the same frame records with the cameras overlapped
+    ([render] overlap_cameras) as drawn and finished one after the other."""
+    import pyarrow as pa
+
+    from sim.loop import EncounterContext, run_encounter
+
+    sc, r = paper_renderer
+    r.set_scene(sc.scene)
+    ctx = EncounterContext()
+    ctx.renderer = r
+    tables = []
+    for overlap in (False, True):
+        s = dataclasses.replace(sc, duration_s=2.5, sections={**sc.sections, "render": RenderConfig(overlap_cameras=overlap)})
+        tables.append(run_encounter(s, sensor="rendered", avoid=True, context=ctx).frames)
+    a, b = tables
+    assert a.num_rows > 10 and a.column_names == b.column_names
+    for name in a.column_names:
+        x, y = a.column(name), b.column(name)
+        if pa.types.is_floating(x.type):
+            assert np.array_equal(np.asarray(x.to_numpy(zero_copy_only=False), float), np.asarray(y.to_numpy(zero_copy_only=False), float), equal_nan=True), name
+        else:
+            assert x.equals(y), name

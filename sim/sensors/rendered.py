@@ -30,6 +30,8 @@ class RenderedSensor:
         self.cameras = tuple(cameras)
 
     def observe(self, t_s, own, intruder, rng, truth: TruthView) -> SensorFrame:
+        if len(self.cameras) > 1 and getattr(self.renderer.render_cfg, "overlap_cameras", False):
+            return self._observe_overlapped(t_s, own, intruder, rng)
         images = {}
         render_s = detect_s = 0.0
         detections = {}
@@ -41,6 +43,53 @@ class RenderedSensor:
             render_s += t1 - t0
             detect_s += time.perf_counter() - t1
         return SensorFrame(float(t_s), detections, images, {"render": render_s, "detect": detect_s})
+
+    def _observe_overlapped(self, t_s, own, intruder, rng) -> SensorFrame:
+        """The same frames and detections as the sequential loop: the GL draws stay in this
+        thread, in camera order; each camera's chain (which draws its noise from ``rng``) and
+        detection run in one second thread, first in, first out, so in camera order too. The
+        next camera is drawn meanwhile (OpenCV, numba and GL release the GIL). The stage
+        times are each thread's own, so they add up to more than the wall time."""
+        pool = _finish_pool()
+        renderer, detector = self.renderer, self.detector
+
+        def finish(raw, n):
+            t0 = time.perf_counter()
+            img = renderer.finish_frame(raw, rng)
+            t1 = time.perf_counter()
+            det = detector.detect(img, t_s, self.mounts[n], own.euler_rad)
+            return img, det, t1 - t0, time.perf_counter() - t1
+
+        jobs = []
+        render_s = detect_s = 0.0
+        try:
+            for n in self.cameras:
+                t0 = time.perf_counter()
+                raw = renderer.render_raw(own, intruder, n)
+                render_s += time.perf_counter() - t0
+                jobs.append((n, pool.submit(finish, raw, n)))
+        except BaseException:
+            for _, job in jobs:  # let the frames already handed over finish before raising
+                job.exception()
+            raise
+        results = {n: job.result() for n, job in jobs}
+        images = {n: v[0] for n, v in results.items()}
+        detections = {n: v[1] for n, v in results.items()}
+        render_s += sum(v[2] for v in results.values())
+        detect_s += sum(v[3] for v in results.values())
+        return SensorFrame(float(t_s), detections, images, {"render": render_s, "detect": detect_s})
+
+
+_POOL: list = []
+
+
+def _finish_pool():
+    """The process's one thread for finishing frames (camera chain and detection)."""
+    if not _POOL:
+        from concurrent.futures import ThreadPoolExecutor
+
+        _POOL.append(ThreadPoolExecutor(max_workers=1, thread_name_prefix="encsim-frame"))
+    return _POOL[0]
 
 
 class RendererCache:

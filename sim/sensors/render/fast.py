@@ -46,6 +46,7 @@ class RenderConfig:
     fast_path: bool = spec(True, doc="reuse sky key frames through the rotation's homography (docs/rendering.md)")
     sky_key_margin_px: int = spec(128, ge=8, le=1024, doc="a sky key frame is this many pixels wider than the frame on each side")
     key_dip_tolerance_px: float = spec(0.05, gt=0.0, le=2.0, doc="redraw the key when the height has moved the visible horizon's dip by more")
+    overlap_cameras: bool = spec(False, doc="the rendered sensor runs a camera's chain and detection in a second thread while the next camera is drawn (same frames; faster only with a free core: docs/rendering.md)")
 
 
 @dataclass

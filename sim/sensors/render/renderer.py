@@ -77,7 +77,7 @@ from sim.sensors.render.effects import CameraChain, SensorEffectsConfig, exposur
 from sim.sensors.render.fast import KEY_MIN_FRAMES, RenderConfig, SkyKey, dip_px, key_covers, rotation_angle_rad, sky_homography  # noqa: E402
 from sim.core.state import AircraftState  # noqa: E402
 
-__all__ = ["Renderer", "RenderStats", "VideoWriter", "gl_context", "render_scenario_frame", "states_at", "DEFAULT_CACHE_DIR"]
+__all__ = ["Renderer", "RenderStats", "RawFrame", "VideoWriter", "gl_context", "render_scenario_frame", "states_at", "DEFAULT_CACHE_DIR"]
 
 log = logging.getLogger(__name__)
 
@@ -209,6 +209,17 @@ def _pyrender_classes():
 
 #: pyrender camera axes (x right, y up, z backwards) in the project's camera axes.
 _CAM_FROM_GLCAM = np.diag([1.0, -1.0, -1.0])
+
+
+@dataclass(frozen=True)
+class RawFrame:
+    """A frame as drawn (:meth:`Renderer.render_raw`), before the camera chain: the (H, W)
+    uint8 image, the intruder's float patch (or None), the camera and the own state."""
+
+    image: np.ndarray
+    patch: tuple | None
+    camera_name: str
+    own: AircraftState | None
 
 
 @dataclass(frozen=True)
@@ -751,8 +762,24 @@ class Renderer:
             return self.render_ideal(own, intruder, camera_name, quality=quality, roi=roi)
         if roi is not None:
             raise ValueError("roi: the camera chain (vignetting, fixed pattern) needs the full frame")
+        return self.finish_frame(self.render_raw(own, intruder, camera_name, quality), rng)
+
+    def render_raw(self, own: AircraftState, intruder: AircraftState | None, camera_name: str, quality: str = "fast") -> "RawFrame":
+        """The GL part of :meth:`render_frame`: the frame before the camera chain, to be
+        finished by :meth:`finish_frame`. Only the thread that owns the GL context may call it."""
         img, patch = self._render(own, intruder, camera_name, quality, None)
-        cam = self.camera(camera_name)
+        return RawFrame(img, patch, camera_name, own)
+
+    def finish_frame(self, raw: "RawFrame", rng: np.random.Generator | None) -> np.ndarray:
+        """The camera chain of :meth:`render_frame` on a :meth:`render_raw` frame (``rng=None``
+        or effects off: the ideal image). It touches no GL state, so it may run in another
+        thread while the next frame is drawn, one frame at a time and in the order the frames'
+        noise is to be drawn from ``rng`` (the camera chain's auto exposure and the generator
+        are sequential state)."""
+        if rng is None or not self.effects.enabled:
+            return raw.image
+        img, patch, own = raw.image, raw.patch, raw.own
+        cam = self.camera(raw.camera_name)
         # CameraChain.apply, stage by stage (timed): this frame's exposure from the camera's
         # auto-exposure loop, the optics, the sensor, then the loop meters the result.
         chain = self.chain
