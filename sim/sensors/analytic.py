@@ -202,14 +202,7 @@ class AnalyticSensorModel:
                     path = near
         else:
             path = SHIPPED_MODEL_FILES.get(size_method, SHIPPED_MODEL_FILES["grown"])
-        try:
-            text = path.read_bytes()
-            data = json.loads(text) if path.suffix == ".json" else tomllib.loads(text.decode())
-        except (OSError, ValueError) as exc:
-            raise ConfigError(source, "analytic_sensor.model_file", f"cannot read {path}: {exc}") from None
-        data = data.get("analytic_sensor", data)
-        data = {k: v for k, v in data.items() if k in {f.name for f in fields(self)} and k != "model_file"}
-        base = build(AnalyticSensorModel, data, source=str(path), section="analytic_sensor")
+        base = _read_model_file(path, source)
         defaults = AnalyticSensorModel()
         explicit = {f.name: getattr(self, f.name) for f in fields(self) if getattr(self, f.name) != getattr(defaults, f.name)}
         explicit.pop("model_file", None)
@@ -263,6 +256,37 @@ class AnalyticSensorModel:
         if self.clutter_per_frame <= 0.0 or ref <= 0.0 or ref >= 1.0 or cloud_cover <= 0.0:
             return 0.0
         return self.clutter_per_frame * cloud_cover * (1.0 - cloud_cover) / (ref * (1.0 - ref))
+
+
+#: Models read from files, by (path, modification time, size): an encounter's sensor reads
+#: its model file once per process, not once per encounter (parsing the TOML and checking
+#: every field cost ~10 % of an analytic encounter). The model is frozen, so sharing it is safe.
+_MODEL_FILE_CACHE: dict[tuple[str, int, int], "AnalyticSensorModel"] = {}
+
+
+def _read_model_file(path: Path, source: str) -> "AnalyticSensorModel":
+    """The model of a file written by ``encsim calibrate`` (its ``[analytic_sensor]`` table)."""
+    try:
+        st = path.stat()
+        key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
+    except OSError as exc:
+        raise ConfigError(source, "analytic_sensor.model_file", f"cannot read {path}: {exc}") from None
+    base = _MODEL_FILE_CACHE.get(key)
+    if base is not None:
+        return base
+    try:
+        text = path.read_bytes()
+        data = json.loads(text) if path.suffix == ".json" else tomllib.loads(text.decode())
+    except (OSError, ValueError) as exc:
+        raise ConfigError(source, "analytic_sensor.model_file", f"cannot read {path}: {exc}") from None
+    data = data.get("analytic_sensor", data)
+    names = {f.name for f in fields(AnalyticSensorModel)}
+    data = {k: v for k, v in data.items() if k in names and k != "model_file"}
+    base = build(AnalyticSensorModel, data, source=str(path), section="analytic_sensor")
+    if len(_MODEL_FILE_CACHE) > 32:
+        _MODEL_FILE_CACHE.clear()
+    _MODEL_FILE_CACHE[key] = base
+    return base
 
 
 def interp_table(size_nodes, view_nodes, table, size_px, view_deg):
@@ -362,6 +386,7 @@ class AnalyticSensor:
         # Per draw: (fast tau, fast weight, slow tau, slow weight).
         self._lat = [(tf, math.sqrt(1.0 - w), ts, math.sqrt(w)) for tf, w, ts in model.latent_params()]
         self._latent: dict[str, list[float]] = {}
+        self._coef: dict[float, list[tuple[float, float]]] = {}
         self._last_t: dict[str, float] = {}
         cover = float(getattr(getattr(appearance, "scene", None), "cloud_cover", 0.0) or 0.0)
         self._clutter_rate = model.clutter_rate(cover)
@@ -429,10 +454,19 @@ class AnalyticSensor:
             z = [float(e) for e in eps]
         else:
             dt = max(t_s - last, 0.0)
-            for k, (tf, _, ts, _) in enumerate(self._lat):
-                for kk, tau in ((k, tf), (k + n, ts)):
-                    rho = math.exp(-dt / tau) if tau > 0 else 0.0
-                    z[kk] = rho * z[kk] + math.sqrt(max(1.0 - rho * rho, 0.0)) * float(eps[kk])
+            coef = self._coef.get(dt)
+            if coef is None:
+                # (rho, sqrt(1 - rho^2)) of every fast and slow process for this step: the
+                # frame steps repeat (one camera period, jitter of a tick or two), so each is
+                # computed once per sensor.
+                rhos = [math.exp(-dt / tau) if tau > 0 else 0.0 for tau in [tf for tf, _, _, _ in self._lat] + [ts for _, _, ts, _ in self._lat]]
+                coef = [(r, math.sqrt(max(1.0 - r * r, 0.0))) for r in rhos]
+                if len(self._coef) > 256:
+                    self._coef.clear()
+                self._coef[dt] = coef
+            e = eps.tolist()
+            for kk, (r, q) in enumerate(coef):
+                z[kk] = r * z[kk] + q * e[kk]
         self._latent[name] = z
         self._last_t[name] = t_s
         return [a * z[k] + b * z[k + n] for k, (_, a, _, b) in enumerate(self._lat)]

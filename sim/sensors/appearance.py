@@ -70,14 +70,28 @@ def airframe_faces(aircraft: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return out
 
 
+@functools.lru_cache(maxsize=64)
+def _scene_daylight(scene):
+    """The scene's daylight (sim/sensors/render/scene.py ``daylight``), computed once per
+    scene configuration: it integrates the sky over a 180 x 360 grid (~10 ms), once per
+    encounter otherwise (5 % of an analytic encounter). A pure function of the frozen scene
+    configuration, so the cached value is the same object's value."""
+    from sim.sensors.render.scene import daylight
+
+    return daylight(scene)
+
+
 class IntruderAppearance:
     """Contrast and view elevation of one airframe in one scene (see the module docstring)."""
 
     def __init__(self, scene, aircraft: str):
-        from sim.sensors.render.scene import daylight
-
         self.scene = scene
-        self.light = daylight(scene)
+        try:
+            self.light = _scene_daylight(scene)
+        except TypeError:  # an unhashable scene configuration
+            from sim.sensors.render.scene import daylight
+
+            self.light = daylight(scene)
         self.normals_body, self.areas, albedo = airframe_faces(aircraft)
         self.albedo = albedo * scene.intruder_albedo_scale
         self._uniform = scene.intruder_shading == "uniform"
