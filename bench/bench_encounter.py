@@ -3,7 +3,7 @@ avoidance, for the rendered and the analytic sensor and flight only; where the t
 (render stages: background = the draw, or the fast path's ground draw and sky composite with
 its sky keys; intruder patch; optics; sensor).
 
-    python bench/bench_encounter.py [--duration-s 40] [--full-render] [--overlap]
+    python bench/bench_encounter.py [--duration-s 40] [--full-render] [--overlap] [--no-threads]
 
 ``--full-render`` also runs the rendered loop with ``[render] fast_path = false`` (every frame
 drawn in full); ``--overlap`` also runs it with ``[render] overlap_cameras = true`` (a camera's
@@ -32,26 +32,29 @@ def main() -> None:
     ap.add_argument("--skip-rendered", action="store_true")
     ap.add_argument("--full-render", action="store_true", help="also the rendered loop without the fast path")
     ap.add_argument("--overlap", action="store_true", help="also the rendered loop with the cameras overlapped")
+    ap.add_argument("--no-threads", action="store_true", help="also the rendered loop without the sky-fill thread")
     args = ap.parse_args()
     import os
 
-    from sim.sensors.render.fast import RenderConfig
     from sim.loop import EncounterContext, run_encounter
     from sim.perception import scenario_renderer
     from sim.scenario import load_scenario
 
     base = replace(load_scenario("paper_close"), duration_s=args.duration_s)
     out: dict = {"scenario": "paper_close", "sim_s": args.duration_s, "load_average": [round(x, 2) for x in os.getloadavg()]}
-    runs = [("none", "none", True, False), ("analytic", "analytic", True, False)]
+    runs = [("none", "none", {}), ("analytic", "analytic", {})]
     if not args.skip_rendered:
-        runs.append(("rendered", "rendered", True, False))
+        runs.append(("rendered", "rendered", {}))
+        if args.no_threads:
+            runs.append(("rendered_no_threads", "rendered", {"sky_fill_thread": False}))
         if args.overlap:
-            runs.append(("rendered_overlapped", "rendered", True, True))
+            runs.append(("rendered_overlapped", "rendered", {"overlap_cameras": True}))
         if args.full_render:
-            runs.append(("rendered_full", "rendered", False, False))
+            runs.append(("rendered_full", "rendered", {"fast_path": False}))
     ctx = EncounterContext()
-    for label, sensor, fast, overlap in runs:
-        s = replace(base, sections={**base.sections, "render": RenderConfig(fast_path=fast, overlap_cameras=overlap)})
+    for label, sensor, render in runs:
+        overlap = render.get("overlap_cameras", False)
+        s = replace(base, sections={**base.sections, "render": replace(base.render, **render)})
         renderer = None
         if sensor == "rendered":
             renderer = scenario_renderer(s, ctx)  # context creation is a one-off per worker process

@@ -216,3 +216,40 @@ def test_overlapped_cameras_fly_the_same_rendered_encounter(paper_renderer):
             assert np.array_equal(np.asarray(x.to_numpy(zero_copy_only=False), float), np.asarray(y.to_numpy(zero_copy_only=False), float), equal_nan=True), name
         else:
             assert x.equals(y), name
+
+
+def test_sky_fill_ahead_gives_the_same_composite():
+    """compose_sky with the first rows' samples computed ahead (sky_fill, in another thread
+    while the ground is drawn) gives the bytes of compose_sky alone, for any number of rows."""
+    from sim.sensors.render.kernels import sky_fill
+
+    rng = np.random.default_rng(1)
+    key = rng.integers(1, 255, (80, 100)).astype(np.uint8)
+    lower = np.zeros((40, 60), np.uint8)
+    lower[22:, :] = rng.integers(1, 255, (18, 60))
+    lower[30:33, 10:20] = 0  # a hole in the ground (haze seen between parts of it)
+    hm = np.array([[0.98, 0.05, 12.3], [-0.04, 1.01, 9.7], [1e-4, -2e-4, 1.0]])
+    want = compose_sky(lower, key, hm)
+    for rows in (0, 1, 21, 31, 40):
+        fill = sky_fill(key, hm, rows, 60)
+        assert fill.shape == (rows, 60)
+        assert np.array_equal(compose_sky(lower, key, hm, fill), want), rows
+
+
+@pytest.mark.slow
+def test_sky_rows_bound_the_pixels_the_ground_leaves_empty(paper_renderer):
+    """Every pixel the ground's draw leaves empty (sky or haze) lies in the rows that
+    fast.sky_rows gives (the rows whose sky is computed ahead), at several attitudes and heights."""
+    from sim.sensors.render.fast import sky_rows
+
+    sc, r = paper_renderer
+    r.set_scene(sc.scene)
+    for euler in ((0.0, 0.0, 0.3), (0.4, 0.1, 1.0), (-0.7, -0.2, 2.0), (0.1, 0.35, 3.0), (1.2, 0.0, 0.5)):
+        for height in (25.0, 120.0, 1500.0):
+            own = _own(euler, pos=(100.0, -50.0, -height))
+            for name in r.cameras:
+                cam = r.camera(name)
+                ground = r.render_ground_only(own, name)
+                empty_rows = np.nonzero((ground == 0).any(axis=1))[0]
+                bound = sky_rows(camera_pose(own, cam).rot_cam_from_ned, cam, height, sc.scene.ground_extent_m, sc.scene.ground_texture_period_m)
+                assert empty_rows.size == 0 or empty_rows[-1] < bound, (euler, height, name)

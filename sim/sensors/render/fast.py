@@ -21,7 +21,7 @@ import numpy as np
 
 from sim.core.config import spec
 
-__all__ = ["RenderConfig", "SkyKey", "sky_homography", "key_covers", "dip_px", "rotation_angle_rad", "KEY_MIN_FRAMES"]
+__all__ = ["RenderConfig", "SkyKey", "sky_homography", "key_covers", "dip_px", "rotation_angle_rad", "sky_rows", "KEY_MIN_FRAMES"]
 
 #: A new key is drawn only when the camera's rotation over the last frame, kept up for this
 #: many frames, stays within the key's margin; faster (a hard turn) the frame is drawn in full,
@@ -46,6 +46,7 @@ class RenderConfig:
     fast_path: bool = spec(True, doc="reuse sky key frames through the rotation's homography (docs/rendering.md)")
     sky_key_margin_px: int = spec(128, ge=8, le=1024, doc="a sky key frame is this many pixels wider than the frame on each side")
     key_dip_tolerance_px: float = spec(0.05, gt=0.0, le=2.0, doc="redraw the key when the height has moved the visible horizon's dip by more")
+    sky_fill_thread: bool = spec(True, doc="clear sky: the key's sky samples are computed in a second thread while the ground is drawn (same bytes: docs/rendering.md)")
     overlap_cameras: bool = spec(False, doc="the rendered sensor runs a camera's chain and detection in a second thread while the next camera is drawn (same frames; faster only with a free core: docs/rendering.md)")
 
 
@@ -97,3 +98,29 @@ def key_covers(hm: np.ndarray, key: SkyKey, camera) -> bool:
         return False
     x, y = p[0] / p[2], p[1] / p[2]
     return bool(np.all(x >= 0.0) and np.all(x <= wk - 2.0) and np.all(y >= 0.0) and np.all(y <= hk - 2.0))
+
+
+def sky_rows(rot_cam_from_ned: np.ndarray, camera, height_m: float, ground_extent_m: float, period_m: float, pad_rows: int = 8) -> int:
+    """How many rows from the top of ``camera``'s frame can hold a pixel that the ground's draw
+    leaves empty (sky or haze): the cap (radius ``ground_extent_m`` about a centre within
+    ``period_m`` / sqrt(2) of the camera's foot, its rim ``extent^2 / 2R`` below the tangent
+    plane) covers every ray that points further down than its rim can be seen, so those pixels
+    lie at depressions below that; the rows holding any such pixel on a grid of 17 columns x
+    every 4th row, plus ``pad_rows``. Only a bound for work done ahead (:func:`sky_fill
+    <sim.sensors.render.kernels.sky_fill>`): the composite computes any pixel beyond it itself."""
+    from sim.core.camera import EARTH_RADIUS_M
+
+    near = max(ground_extent_m - period_m, 1.0) * 0.99  # the rim's chords lie inside its circle (0.5 % for 32 segments)
+    drop = ground_extent_m * ground_extent_m / (2.0 * EARTH_RADIUS_M)
+    tan_max = (max(height_m, 0.0) + drop) / near + 1e-3
+    sin2 = tan_max * tan_max / (1.0 + tan_max * tan_max)
+    cols = np.linspace(0.0, camera.width_px - 1.0, 17)
+    rows = np.arange(0.0, camera.height_px, 4.0)
+    c, r = np.meshgrid(cols, rows)
+    rmat = np.asarray(rot_cam_from_ned).T @ np.linalg.inv(_intrinsics(camera.focal_px, camera.cx, camera.cy))
+    d = np.einsum("ij,jkl->ikl", rmat, np.stack([c, r, np.ones_like(c)]))
+    up = ~((d[2] > 0.0) & (d[2] * d[2] > sin2 * (d * d).sum(axis=0)))
+    hit = np.nonzero(up.any(axis=1))[0]
+    if hit.size == 0:
+        return 0
+    return int(min(rows[hit[-1]] + 4 + pad_rows, camera.height_px))

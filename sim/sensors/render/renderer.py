@@ -74,7 +74,16 @@ from sim.sensors.render.scene import (  # noqa: E402
     sky_texture,
 )
 from sim.sensors.render.effects import CameraChain, SensorEffectsConfig, exposure  # noqa: E402
-from sim.sensors.render.fast import KEY_MIN_FRAMES, RenderConfig, SkyKey, dip_px, key_covers, rotation_angle_rad, sky_homography  # noqa: E402
+from sim.sensors.render.fast import (  # noqa: E402
+    KEY_MIN_FRAMES,
+    RenderConfig,
+    SkyKey,
+    dip_px,
+    key_covers,
+    rotation_angle_rad,
+    sky_homography,
+    sky_rows,
+)
 from sim.core.state import AircraftState  # noqa: E402
 
 __all__ = ["Renderer", "RenderStats", "RawFrame", "VideoWriter", "gl_context", "render_scenario_frame", "states_at", "DEFAULT_CACHE_DIR"]
@@ -88,6 +97,7 @@ _ZNEAR_M = 0.25
 # The process's GL context: module state on purpose (see the module docstring: the EGL
 # display must be created once and never torn down). Scenes are not shared.
 _GL: dict = {}
+_POOL: list = []
 
 
 def gl_context(cache_dir: str | os.PathLike | None = None):
@@ -119,6 +129,15 @@ def gl_context(cache_dir: str | os.PathLike | None = None):
     osr._platform.make_current()
     log.info("created the EGL context (shader cache %s)", os.environ.get("MESA_SHADER_CACHE_DIR"))
     return osr
+
+
+def _side_pool():
+    """The process's one helper thread for compiled passes that run beside a GL draw."""
+    if not _POOL:
+        from concurrent.futures import ThreadPoolExecutor
+
+        _POOL.append(ThreadPoolExecutor(max_workers=1, thread_name_prefix="encsim-render"))
+    return _POOL[0]
 
 
 def _pyrender_classes():
@@ -610,7 +629,7 @@ class Renderer:
         visible horizon's dip) by more than ``[render] key_dip_tolerance_px``; drawn whole
         (with the fast ground) while the camera turns so fast that a new key would serve fewer
         than ``KEY_MIN_FRAMES`` frames (a hard avoidance turn)."""
-        from sim.sensors.render.kernels import compose_sky
+        from sim.sensors.render.kernels import compose_sky, sky_fill
 
         if self.scene_cfg.cloud_cover > 0.0:
             # Cloud edges are sharp at the pixel scale: a resampled key would move them by up
@@ -644,17 +663,42 @@ class Renderer:
             self._sky_keys[cam.name] = key
             self._n_keys += 1
             hm = sky_homography(key, rot, cam)
+        # The sky's samples for the rows that can show sky are computed in a second thread
+        # while llvmpipe draws the ground (whose second thread adds little, docs/rendering.md);
+        # the composite takes them where the ground left a pixel empty: the same bytes.
+        fill = None
+        if self.render_cfg.sky_fill_thread:
+            rows = sky_rows(rot, cam, height_m, self.scene_cfg.ground_extent_m, self.scene_cfg.ground_texture_period_m)
+            fill = _side_pool().submit(sky_fill, key.image, hm, rows, cam.width_px)
+        try:
+            ground = self._draw_ground_fast(ss, cam)
+        finally:
+            if fill is not None:
+                fill = fill.result()
+        key.frames_served += 1
+        return compose_sky(ground, key.image, hm, fill)
+
+    def _draw_ground_fast(self, ss: _SceneSet, cam: CameraConfig) -> np.ndarray:
+        """The ground alone, from its nearest mip level (0 where it covers nothing)."""
         for node in (ss.sky, ss.haze, ss.ground):
             node.mesh.is_visible = False
         ss.ground_fast.mesh.is_visible = True
         try:
-            ground = self._draw(ss, cam.focal_px, cam.cx, cam.cy, cam.width_px, cam.height_px)
+            return self._draw(ss, cam.focal_px, cam.cx, cam.cy, cam.width_px, cam.height_px)
         finally:
             for node in (ss.sky, ss.haze, ss.ground):
                 node.mesh.is_visible = True
             ss.ground_fast.mesh.is_visible = False
-        key.frames_served += 1
-        return compose_sky(ground, key.image, hm)
+
+    def render_ground_only(self, own: AircraftState, camera_name: str) -> np.ndarray:
+        """The fast path's ground draw of one camera alone, (H, W) uint8, 0 where it covers
+        nothing (sky and haze): for checks of the fast path (tests/test_fast_render.py)."""
+        cam = self.camera(camera_name)
+        osr = gl_context(self._cache_dir)
+        ss = self._fast_set
+        self._pose_scene(ss, own, None, cam)
+        osr._platform.make_current()
+        return self._draw_ground_fast(ss, cam)
 
     def _draw_with_fast_ground(self, ss: _SceneSet, cam: CameraConfig) -> np.ndarray:
         """The whole background in one draw, the ground from its nearest mip level."""
