@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
@@ -98,6 +99,20 @@ class EstimatorConfig:
         offset (the parallel branch's error is bounded by it), and it is where the crossing
         times of turbulence-driven height wander and of slope noise lie (an offset Y and a
         spurious vertical speed dv put the crossing at Y / dv, many seconds away).
+    The rule fits L3x only over the frames whose horizontal size is consistent with the
+    linear law of the size, and tests the slope at the significance a full window's
+    ``crossing_t_stat_min`` has (see :func:`_vertical_test`):
+
+    ``crossing_size_tolerance``
+        Relative tolerance of ``1/S̄`` about the window's line of ``1/S̄`` against time (the law
+        L1 holds for each size): a frame is consistent when ``|w / line - 1| <=`` it. The line
+        is the one through two frames that most frames are consistent with and that no frame
+        lies below by more than the tolerance (a frame's size may fall short of the true one,
+        a lost wing, but not exceed it); frames above it are collapsed and left out.
+    ``crossing_min_frames``
+        Fewest consistent frames for a line fit of L3x (>= 3); with fewer, the rule tests the
+        L3 line (``ȳ / S̄y'``) over the frames consistent in the vertical size, and with fewer
+        of those too the window reads as parallel (no usable size, no evidence of a crossing).
     ``l3_sigma_floor``
         Lower bound of the L3x residual standard deviation used in ``se(a3x)`` (L3x is
         ``Y / (2 R)``, dimensionless). Keeps the t statistic finite on noise-free input,
@@ -110,6 +125,8 @@ class EstimatorConfig:
     crossing_t_stat_min: float = field(default=3.0, metadata={"ge": 0, "doc": "min |a3x|/se(a3x) of an accepted crossing"})
     crossing_horizon_ratio: float = field(default=2.0, metadata={"gt": 0, "doc": "max |t_C/y - t| / max(|t_C/x - t|, crossing_horizon_min_s) of an accepted crossing"})
     crossing_horizon_min_s: float = field(default=2.0, metadata={"gt": 0, "doc": "floor of the time to the horizontal CPA in the relative horizon (s)"})
+    crossing_size_tolerance: float = field(default=0.15, metadata={"gt": 0, "lt": 1, "doc": "relative tolerance of 1/S about its line for a frame to count as not collapsed"})
+    crossing_min_frames: int = field(default=4, metadata={"ge": 3, "doc": "fewest consistent frames the vertical rule fits a line over"})
     l3_sigma_floor: float = field(default=1e-9, metadata={"ge": 0, "doc": "floor of the L3 residual std in se(a3)"})
 
     def validate(self) -> None:
@@ -118,11 +135,16 @@ class EstimatorConfig:
             raise ValueError(f"window_frames: must be an integer, got {self.window_frames!r}")
         if self.window_frames < 3:
             raise ValueError(f"window_frames: must be >= 3 (the slope test needs residuals), got {self.window_frames}")
+        if isinstance(self.crossing_min_frames, bool) or not isinstance(self.crossing_min_frames, (int, np.integer)):
+            raise ValueError(f"crossing_min_frames: must be an integer, got {self.crossing_min_frames!r}")
+        if self.crossing_min_frames < 3:
+            raise ValueError(f"crossing_min_frames: must be >= 3 (the slope test needs residuals), got {self.crossing_min_frames}")
         for name, lo, strict in (
             ("crossing_horizon_s", 0.0, True),
             ("crossing_t_stat_min", 0.0, False),
             ("crossing_horizon_ratio", 0.0, True),
             ("crossing_horizon_min_s", 0.0, True),
+            ("crossing_size_tolerance", 0.0, True),
             ("l3_sigma_floor", 0.0, False),
         ):
             v = getattr(self, name)
@@ -130,6 +152,8 @@ class EstimatorConfig:
                 raise ValueError(f"{name}: must be a finite number, got {v!r}")
             if (strict and not v > lo) or (not strict and not v >= lo):
                 raise ValueError(f"{name}: must be {'>' if strict else '>='} {lo}, got {v}")
+        if not self.crossing_size_tolerance < 1.0:
+            raise ValueError(f"crossing_size_tolerance: must be < 1, got {self.crossing_size_tolerance}")
 
 
 @dataclass(frozen=True)
@@ -375,14 +399,13 @@ def estimate_batch(
     return _estimate_batch(t, x, y, sx, sy, beta_c, f, k, cfg)
 
 
-def _fit_lines(t, x, y, sx, sy, f):
-    """The laws' least-squares lines of (n, w) windows: ``(t_ref, inv_sxx, a, c, sigma, mean)``,
-    ``t_ref`` and ``inv_sxx`` (n,), the others (4n,) with rows L1 (first n), L2, L3 and the
-    vertical rule's ``L3x = ȳ / S̄x``."""
+def _fit_lines(t, x, y, sx, sy, f, cfg: EstimatorConfig):
+    """The laws' least-squares lines of (n, w) windows and the vertical rule's test:
+    ``(t_ref, a, c, sigma, mean, vt)``, ``t_ref`` (n,), the others (3n,) with rows L1 (first
+    n), L2, L3, and ``vt`` the :func:`_vertical_test` of the windows."""
     n, w = t.shape
     m = modified_image_parameters(x, y, sx, sy, f[:, None])
     l1, l2, l3 = _laws(m)
-    l3x = m.y_bar_px / m.sx_bar_px
 
     # Least squares against tau = t - t_ref (t_ref = last sample): c is the value at t_ref.
     t_ref = t[:, -1]
@@ -393,17 +416,138 @@ def _fit_lines(t, x, y, sx, sy, f):
     inv_sxx = 1.0 / sxx
     dof = w - 2
 
-    # The four lines in one pass: rows [L1; L2; L3; L3x] (4n, w), each row fitted alone
+    # The three lines in one pass: rows [L1; L2; L3] (3n, w), each row fitted alone
     # (the same per-row sums as fitting the laws one by one).
-    law = np.concatenate((l1, l2, l3, l3x))
-    dtau3 = np.concatenate((dtau, dtau, dtau, dtau))
+    law = np.concatenate((l1, l2, l3))
+    dtau3 = np.concatenate((dtau, dtau, dtau))
     mean = law.mean(axis=1)
     dev = law - mean[:, None]
-    a = np.einsum("ij,ij->i", dtau3, dev) * np.concatenate((inv_sxx, inv_sxx, inv_sxx, inv_sxx))
-    c = mean - a * np.concatenate((tau_mean, tau_mean, tau_mean, tau_mean))
+    a = np.einsum("ij,ij->i", dtau3, dev) * np.concatenate((inv_sxx, inv_sxx, inv_sxx))
+    c = mean - a * np.concatenate((tau_mean, tau_mean, tau_mean))
     resid = dev - a[:, None] * dtau3
     sigma = np.sqrt(np.einsum("ij,ij->i", resid, resid) / dof)
-    return t_ref, inv_sxx, a, c, sigma, mean
+    return t_ref, a, c, sigma, mean, _vertical_test(tau, m, l3, cfg)
+
+
+#: Windows per block of the consistent-frame search (its (block, pairs, w) arrays stay small).
+_CONSISTENT_BLOCK = 4096
+
+
+def _consistent_frames(tau, w, tol: float):
+    """Frames of (n, m) windows whose ``w = 1/S̄`` is consistent with the linear law of the
+    size: ``(mask (n, m) bool, count (n,) int)``.
+
+    When every frame lies within ``|w / line - 1| <= tol`` of the window's least-squares line
+    of w, all are consistent (the usual case: no collapse). Otherwise the candidate lines are
+    those through two of the window's frames; a line is admissible when it is positive and no
+    frame lies below it by more than ``tol`` (``w / line >= 1 - tol``: an image can lose part
+    of the aircraft, a collapse, which raises w, but not show more than the aircraft). The
+    chosen line has the most frames within ``tol``, ties going to the lower line (the larger
+    sizes); those frames are the consistent ones. Without an admissible line the count is 0."""
+    n, m = w.shape
+    mask = np.ones((n, m), dtype=bool)
+    count = np.full(n, m, dtype=np.int64)
+    tm = tau.mean(axis=1, keepdims=True)
+    dt = tau - tm
+    wm = w.mean(axis=1, keepdims=True)
+    line = wm + (np.einsum("ij,ij->i", dt, w - wm) / np.einsum("ij,ij->i", dt, dt))[:, None] * dt
+    fits = np.all((line > 0.0) & (np.abs(w / line - 1.0) <= tol), axis=1)
+    rest = np.flatnonzero(~fits)
+    if rest.size == 0:
+        return mask, count
+    i, j = np.triu_indices(m, 1)
+    for lo in range(0, rest.size, _CONSISTENT_BLOCK):
+        rows_out = rest[lo : lo + _CONSISTENT_BLOCK]
+        tb, wb = tau[rows_out], w[rows_out]
+        ti, wi = tb[:, i], wb[:, i]
+        slope = (wb[:, j] - wi) / (tb[:, j] - ti)
+        line = wi[:, :, None] + slope[:, :, None] * (tb[:, None, :] - ti[:, :, None])  # (b, pairs, m)
+        r = wb[:, None, :] / line
+        inside = np.abs(r - 1.0) <= tol
+        admissible = np.all((line > 0.0) & (r >= 1.0 - tol), axis=2)
+        cnt = np.where(admissible, inside.sum(axis=2), -1)
+        lmean = line.mean(axis=2)
+        # Most frames first, then the lowest line: the mean is > 0 on admissible lines, and
+        # lmean / (2 max) lies in (0, 1/2], so it only breaks ties of the count.
+        scale = 2.0 * np.max(np.where(admissible, lmean, 0.0), axis=1, keepdims=True)
+        scale = np.where(scale > 0.0, scale, 1.0)
+        best = np.argmax(cnt - np.where(admissible, lmean / scale, 0.5), axis=1)
+        rows = np.arange(best.size)
+        c = np.maximum(cnt[rows, best], 0)
+        mask[rows_out] = inside[rows, best] & (c > 0)[:, None]
+        count[rows_out] = c
+    return mask, count
+
+
+def _masked_line(tau, law, mask, sigma_floor: float):
+    """Least-squares line of ``law`` over the masked frames of (n, m) windows (>= 3 each):
+    ``(slope, value at tau = 0, t statistic of the slope)``."""
+    wgt = mask.astype(float)
+    nk = wgt.sum(axis=1)
+    lw = np.where(mask, law, 0.0)
+    tm = (wgt * tau).sum(axis=1) / nk
+    dt = (tau - tm[:, None]) * wgt
+    sxx = np.einsum("ij,ij->i", dt, dt)
+    a = np.einsum("ij,ij->i", dt, lw) / sxx
+    c = lw.sum(axis=1) / nk - a * tm
+    resid = (lw - c[:, None] - a[:, None] * tau) * wgt
+    sigma = np.sqrt(np.einsum("ij,ij->i", resid, resid) / (nk - 2.0))
+    return a, c, np.abs(a) / (np.maximum(sigma, sigma_floor) / np.sqrt(sxx))
+
+
+@lru_cache(maxsize=64)
+def _t_critical(t_min: float, w: int, n_frames: int) -> float:
+    """The t value a slope fitted over ``n_frames`` frames needs for the two-sided significance
+    that ``t_min`` has for a full window of ``w`` frames (Student t, ``n - 2`` degrees of
+    freedom); ``t_min`` itself for a full window."""
+    if n_frames >= w:
+        return float(t_min)
+    from scipy.special import stdtr, stdtrit
+
+    p_half = float(stdtr(w - 2, -float(t_min)))
+    if p_half <= 0.0:
+        return math.inf
+    return float(-stdtrit(n_frames - 2, p_half))
+
+
+@lru_cache(maxsize=64)
+def _t_critical_table(t_min: float, w: int, k_min: int) -> np.ndarray:
+    """:func:`_t_critical` for 0..w frames (inf below ``k_min``), indexed by the frame count."""
+    table = np.array([math.inf] * k_min + [_t_critical(t_min, w, k) for k in range(k_min, w + 1)])
+    table.setflags(write=False)
+    return table
+
+
+def _vertical_test(tau, m: ModifiedImageParameters, l3, cfg: EstimatorConfig) -> dict:
+    """The vertical rule's slope test of (n, w) windows (EstimatorConfig, docs/estimator.md):
+    the line of ``L3x = ȳ / S̄x`` over the frames consistent in ``S̄x``, or, with fewer than
+    ``crossing_min_frames`` of those, that of ``L3 = ȳ / S̄y'`` over the frames consistent in
+    ``S̄y'``. Returns (n,) arrays: the tested line's slope ``a`` and value ``c`` at tau = 0,
+    its slope's t statistic ``t`` and the critical value ``t_crit`` (inf where neither size
+    has enough consistent frames, with ``t`` NaN)."""
+    n, w = tau.shape
+    tol, k_min = cfg.crossing_size_tolerance, cfg.crossing_min_frames
+    crit_table = _t_critical_table(cfg.crossing_t_stat_min, w, k_min)
+    mask_x, cnt_x = _consistent_frames(tau, 1.0 / m.sx_bar_px, tol)
+    ok_x = cnt_x >= k_min
+    a = np.full(n, np.nan)
+    c = np.full(n, np.nan)
+    t = np.full(n, np.nan)
+    crit = np.full(n, math.inf)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if ok_x.any():
+            ix = np.flatnonzero(ok_x)
+            a[ix], c[ix], t[ix] = _masked_line(tau[ix], (m.y_bar_px / m.sx_bar_px)[ix], mask_x[ix], cfg.l3_sigma_floor)
+            crit[ix] = crit_table[cnt_x[ix]]
+        if not ok_x.all():
+            iy = np.flatnonzero(~ok_x)
+            mask_y, cnt_y = _consistent_frames(tau[iy], 1.0 / m.sy_bar_px[iy], tol)
+            iy_ok = cnt_y >= k_min
+            if iy_ok.any():
+                sel = iy[iy_ok]
+                a[sel], c[sel], t[sel] = _masked_line(tau[sel], l3[sel], mask_y[iy_ok], cfg.l3_sigma_floor)
+                crit[sel] = crit_table[cnt_y[iy_ok]]
+    return {"a": a, "c": c, "t": t, "t_crit": crit}
 
 
 def _where(cond, a, b):
@@ -414,7 +558,7 @@ def _where(cond, a, b):
     return np.where(cond, a, b)
 
 
-def _solve(inv_sxx, a1, a2, a3, c1, c2, c3, a3x, c3x, sigma3x, l3_mean, beta_c, f, k, cfg: EstimatorConfig) -> dict:
+def _solve(a1, a2, a3, c1, c2, c3, a_v, c_v, t_v, crit_v, l3_mean, beta_c, f, k, cfg: EstimatorConfig) -> dict:
     """Steps 3-5 of the module docstring from the fitted lines: the one implementation, for
     numpy float64 scalars (one window) and (n,) arrays (a batch) alike (only numpy ufuncs and
     ``np.where``; vectors are (X, Y, Z) tuples of components)."""
@@ -435,17 +579,17 @@ def _solve(inv_sxx, a1, a2, a3, c1, c2, c3, a3x, c3x, sigma3x, l3_mean, beta_c, 
         cpa_h_x = np.abs(cpa_xx)
         valid = np.isfinite(tc_x) & (det != 0.0)
 
-        # Vertical rule (EstimatorConfig, docs/estimator.md): on the L3x line (the height in
-        # units of the horizontal size), crossing iff its slope is significant AND its
-        # crossing time is within the absolute horizon AND within the relative horizon of
-        # the encounter's own time scale, the time to the horizontal closest point.
+        # Vertical rule (EstimatorConfig, docs/estimator.md): on the tested line (L3x over the
+        # frames not collapsed in S̄x, see _vertical_test), crossing iff its slope is
+        # significant AND its crossing time is within the absolute horizon AND within the
+        # relative horizon of the encounter's own time scale, the time to the horizontal
+        # closest point.
         tc_y = -c3 / a3
-        tc_yx = -c3x / a3x
-        se_a3x = np.maximum(sigma3x, cfg.l3_sigma_floor) * np.sqrt(inv_sxx)
-        t_stat = np.abs(a3x) / se_a3x
+        tc_v = -c_v / a_v
+        t_stat = t_v
         horizon_rel = cfg.crossing_horizon_ratio * np.maximum(np.abs(tc_x), cfg.crossing_horizon_min_s)
-        crossing = (np.isfinite(tc_yx) & (np.abs(tc_yx) <= cfg.crossing_horizon_s) & (np.abs(tc_yx) <= horizon_rel)
-                    & (t_stat >= cfg.crossing_t_stat_min) & valid)
+        crossing = (np.isfinite(tc_v) & (np.abs(tc_v) <= cfg.crossing_horizon_s) & (np.abs(tc_v) <= horizon_rel)
+                    & (t_v >= crit_v) & valid)
 
         # P2, eqs 9-10: horizontal position where the intruder crosses Y = 0.
         b1 = a1 * tc_y + c1
@@ -490,13 +634,13 @@ def _solve(inv_sxx, a1, a2, a3, c1, c2, c3, a3x, c3x, sigma3x, l3_mean, beta_c, 
 def _estimate_batch(t, x, y, sx, sy, beta_c, f, k, cfg: EstimatorConfig) -> CpaEstimateBatch:
     """:func:`estimate_batch` on checked (n, w) float arrays and per-window (n,) arrays."""
     n = t.shape[0]
-    t_ref, inv_sxx, a, c, sigma, mean = _fit_lines(t, x, y, sx, sy, f)
-    a1, a2, a3, a3x = a[:n], a[n : 2 * n], a[2 * n : 3 * n], a[3 * n :]
-    c1, c2, c3, c3x = c[:n], c[n : 2 * n], c[2 * n : 3 * n], c[3 * n :]
-    sigma1, sigma2, sigma3, sigma3x = sigma[:n], sigma[n : 2 * n], sigma[2 * n : 3 * n], sigma[3 * n :]
-    l3_mean = mean[2 * n : 3 * n]
+    t_ref, a, c, sigma, mean, vt = _fit_lines(t, x, y, sx, sy, f, cfg)
+    a1, a2, a3 = a[:n], a[n : 2 * n], a[2 * n :]
+    c1, c2, c3 = c[:n], c[n : 2 * n], c[2 * n :]
+    sigma1, sigma2, sigma3 = sigma[:n], sigma[n : 2 * n], sigma[2 * n :]
+    l3_mean = mean[2 * n :]
 
-    r = _solve(inv_sxx, a1, a2, a3, c1, c2, c3, a3x, c3x, sigma3x, l3_mean, beta_c, f, k, cfg)
+    r = _solve(a1, a2, a3, c1, c2, c3, vt["a"], vt["c"], vt["t"], vt["t_crit"], l3_mean, beta_c, f, k, cfg)
     crossing, nan = r["crossing"], np.full(n, np.nan)
     tc_x, tc_y, beta_x = r["tc_x"], r["tc_y"], r["beta_x"]
     return CpaEstimateBatch(
@@ -589,20 +733,21 @@ def estimate_window(t_s, x_px, y_px, sx_px, sy_px, beta_c_rad: float, f_px: floa
     strictly increasing times, sizes > 0, valid camera arguments and a validated config.
     The same result as :func:`estimate`, without repeating the checks."""
     f = np.full(1, float(f_px))
-    t_ref, inv_sxx, a, c, sigma, mean = _fit_lines(t_s[None, :], x_px[None, :], y_px[None, :], sx_px[None, :], sy_px[None, :], f)
+    t_ref, a, c, sigma, mean, vt = _fit_lines(t_s[None, :], x_px[None, :], y_px[None, :], sx_px[None, :], sy_px[None, :], f, config)
     return _solve_window(
-        t_ref[0], inv_sxx[0], a[0], a[1], a[2], c[0], c[1], c[2], sigma[0], sigma[1], sigma[2], mean[2], a[3], c[3], sigma[3],
+        t_ref[0], a[0], a[1], a[2], c[0], c[1], c[2], sigma[0], sigma[1], sigma[2], mean[2],
+        vt["a"][0], vt["c"][0], vt["t"][0], np.float64(vt["t_crit"][0]),
         np.float64(beta_c_rad), f[0], np.float64(np.nan if size_ratio is None else size_ratio), config,
     )
 
 
-def _solve_window(t_ref, inv_sxx, a1, a2, a3, c1, c2, c3, sigma1, sigma2, sigma3, l3_mean, a3x, c3x, sigma3x, beta_c, f, k,
+def _solve_window(t_ref, a1, a2, a3, c1, c2, c3, sigma1, sigma2, sigma3, l3_mean, a_v, c_v, t_v, crit_v, beta_c, f, k,
                   cfg: EstimatorConfig) -> CpaEstimate:
     """Steps 3-5 of the module docstring for one window, on numpy float64 scalars: the one
     kernel :func:`_solve` (the batch path runs it on (n,) rows), so :func:`estimate` equals
     :func:`estimate_batch` by construction, without the batch path's array set-up, which costs
     more than the arithmetic for one window."""
-    r = _solve(inv_sxx, a1, a2, a3, c1, c2, c3, a3x, c3x, sigma3x, l3_mean, beta_c, f, k, cfg)
+    r = _solve(a1, a2, a3, c1, c2, c3, a_v, c_v, t_v, crit_v, l3_mean, beta_c, f, k, cfg)
     crossing, valid = bool(r["crossing"]), bool(r["valid"])
     tc_x, tc_y, ttcpa = r["tc_x"], r["tc_y"], r["ttcpa"]
     cpa_xy, beta_y, t_stat = r["cpa_xy"], r["beta_y"], r["t_stat"]

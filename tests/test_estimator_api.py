@@ -42,6 +42,11 @@ def test_config_validate_names_the_field():
         ({"crossing_horizon_s": 0.0}, "crossing_horizon_s"),
         ({"crossing_horizon_s": math.inf}, "crossing_horizon_s"),
         ({"crossing_t_stat_min": -1.0}, "crossing_t_stat_min"),
+        ({"crossing_size_tolerance": 0.0}, "crossing_size_tolerance"),
+        ({"crossing_size_tolerance": 1.0}, "crossing_size_tolerance"),
+        ({"crossing_size_tolerance": math.nan}, "crossing_size_tolerance"),
+        ({"crossing_min_frames": 2}, "crossing_min_frames"),
+        ({"crossing_min_frames": 3.5}, "crossing_min_frames"),
         ({"l3_sigma_floor": math.nan}, "l3_sigma_floor"),
     ):
         with pytest.raises(ValueError, match=rf"^{name}: "):

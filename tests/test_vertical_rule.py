@@ -17,19 +17,25 @@ and what made level windows read as crossings (issue 15), is added on top of it:
   0.66 at 40 m, 15 m above);
 * detector errors: relative size errors correlated from frame to frame (AR(1), rho = 0.7),
   10 % on S_y and 5 % on S_x, and 0.5 px of centroid noise;
-* k = H/R estimated as the running average of S_y/S_x (MeasuredSizeEstimator, the loop's).
+* k = H/R estimated as the running average of S_y/S_x (MeasuredSizeEstimator, the loop's);
+* the collapse mode (issue 15): the detector loses a wing and S_x falls to 20-60 % of the true
+  size, for several consecutive frames (a two-state Markov chain, runs of 3 frames on average),
+  in a fraction of the frames that depends on the view (the rendered sensor near the CPA: 6 %
+  of the level replica's frames, 44 % of the descending crossing's); S_y collapses less often
+  and less deeply (40-60 %; 1 % and 31 %).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
-
+from collections import deque
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from estimator import EstimatorConfig, MeasuredSizeEstimator
+from estimator import EstimatorConfig, MeasuredSizeEstimator, estimate, estimate_batch, modified_image_parameters
 from estimator.oracle import disc_image_parameters
 
 R_M = 1.27
@@ -65,8 +71,42 @@ def _ar1(rng, n, sigma, rho=0.7):
     return e
 
 
-def _encounter_windows(rng, vertical_speed_mps: float, offset_at_cpa_m: float, config: EstimatorConfig):
-    """Estimates of one encounter: list of (time to horizontal CPA s, CpaEstimate, L3-slope t stat)."""
+def _collapse_factor(rng, n, fraction, lo, hi, run_frames=3.0):
+    """Per-frame size factors of the collapse mode: 1, or uniform in [lo, hi] on collapsed
+    frames; collapsed frames come in runs (a two-state Markov chain whose stationary share is
+    ``fraction`` and mean run ``run_frames`` frames)."""
+    if fraction <= 0.0:
+        return np.ones(n)
+    p_stay = 1.0 - 1.0 / run_frames
+    p_enter = fraction * (1.0 - p_stay) / (1.0 - fraction)
+    c = np.empty(n, dtype=bool)
+    c[0] = rng.random() < fraction
+    u = rng.random(n)
+    for i in range(1, n):
+        c[i] = u[i] < (p_stay if c[i - 1] else p_enter)
+    return np.where(c, rng.uniform(lo, hi, n), 1.0)
+
+
+def _plain_l3x_crossing(window, k, e, config: EstimatorConfig) -> bool:
+    """The former rule (before the collapse handling): the L3x line over every frame of the
+    window, the t test at ``crossing_t_stat_min`` and the same horizons."""
+    t, x, y, sx, sy = (np.array(c) for c in zip(*window))
+    m = modified_image_parameters(x, y, sx, sy / k, F_PX)
+    l3x = m.y_bar_px / m.sx_bar_px
+    tau = t - t[-1]
+    a, c = np.polyfit(tau, l3x, 1)
+    resid = l3x - (c + a * tau)
+    se = max(math.sqrt(resid @ resid / (len(t) - 2)), config.l3_sigma_floor) / math.sqrt(((tau - tau.mean()) ** 2).sum())
+    tc = -c / a
+    horizon = min(config.crossing_horizon_s, config.crossing_horizon_ratio * max(abs(e.ttcpa_x_s), config.crossing_horizon_min_s))
+    return bool(abs(a) / se >= config.crossing_t_stat_min and abs(tc) <= horizon)
+
+
+def _encounter_windows(rng, vertical_speed_mps: float, offset_at_cpa_m: float, config: EstimatorConfig,
+                       collapse_x: float = 0.0, collapse_y: float = 0.0):
+    """Estimates of one encounter: list of (time to horizontal CPA s, CpaEstimate, L3-slope t
+    stat, the former plain-L3x rule's flag). ``collapse_x``, ``collapse_y``: the share of
+    frames whose S_x (S_y) collapses."""
     t = np.arange(-6.0, 0.0, 1.0 / FPS)  # time relative to the horizontal closest point
     # Camera-style body frame: X right, Y down, Z forward; the intruder passes on the right.
     y_m = -(offset_at_cpa_m + vertical_speed_mps * t) + _wander_m(rng, t)  # Y down: above is negative
@@ -75,37 +115,42 @@ def _encounter_windows(rng, vertical_speed_mps: float, offset_at_cpa_m: float, c
     el = np.arctan2(-y_m, np.hypot(p[:, 0], p[:, 2]))
     sy = img.sy_px * (K * np.cos(el) + DEPTH_R * np.abs(np.sin(el))) * (1.0 + _ar1(rng, t.size, 0.10))
     sx = img.sx_px * (1.0 + _ar1(rng, t.size, 0.05))
+    sy = sy * _collapse_factor(rng, t.size, collapse_y, 0.4, 0.6)
+    sx = sx * _collapse_factor(rng, t.size, collapse_x, 0.2, 0.6)
     x = img.x_px + rng.normal(0.0, 0.5, t.size)
     y = img.y_px + rng.normal(0.0, 0.5, t.size)
     in_view = np.isfinite(img.sx_px) & (np.abs(img.x_px) < HALF_W_PX) & (np.abs(img.y_px) < HALF_H_PX) & (img.sx_px >= 8.0)
     est = MeasuredSizeEstimator(CAM_RAD, F_PX, config)
+    window = deque(maxlen=config.window_frames)
     out = []
     inv_sxx = 1.0 / (np.var(np.arange(config.window_frames)) * config.window_frames / FPS**2)
     for i in np.flatnonzero(in_view):
         e = est.push(t[i], x[i], y[i], sx[i], sy[i])
+        window.append((t[i], x[i], y[i], sx[i], sy[i]))
         if e is not None:
             f = e.fit
             l3_t = abs(f.a3) / (max(f.sigma3, config.l3_sigma_floor) * math.sqrt(inv_sxx))
-            out.append((-t[i], e, l3_t))
+            out.append((-t[i], e, l3_t, _plain_l3x_crossing(window, est.size_ratio.k, e, config)))
     return out
 
 
-def _fractions(vertical_speed_mps, offset_at_cpa_m, n_encounters=40, seed=15, config=None):
-    """(fraction flagged crossing, fraction an L3-slope t test >= 3 flags, windows), over the
-    windows within 3 s of the horizontal closest point."""
+def _fractions(vertical_speed_mps, offset_at_cpa_m, n_encounters=40, seed=15, config=None, collapse_x=0.0, collapse_y=0.0):
+    """(fraction flagged crossing, fraction an L3-slope t test >= 3 flags, windows, fraction the
+    former plain-L3x rule flags), over the windows within 3 s of the horizontal closest point."""
     cfg = config or EstimatorConfig()
     rng = np.random.default_rng(seed)
-    flags, l3_flags = [], []
+    flags, l3_flags, plain = [], [], []
     for _ in range(n_encounters):
-        for tt, e, l3_t in _encounter_windows(rng, vertical_speed_mps, offset_at_cpa_m, cfg):
+        for tt, e, l3_t, plain_flag in _encounter_windows(rng, vertical_speed_mps, offset_at_cpa_m, cfg, collapse_x, collapse_y):
             if tt <= 3.0:
                 flags.append(e.crossing)
                 l3_flags.append(l3_t >= cfg.crossing_t_stat_min)
-    return float(np.mean(flags)), float(np.mean(l3_flags)), len(flags)
+                plain.append(plain_flag)
+    return float(np.mean(flags)), float(np.mean(l3_flags)), len(flags), float(np.mean(plain))
 
 
 def test_level_tracks_in_turbulence_read_as_parallel():
-    frac, l3_frac, n = _fractions(0.0, 15.0)
+    frac, l3_frac, n, _ = _fractions(0.0, 15.0)
     assert n > 300
     assert frac < 0.05, f"{frac:.3f} of {n} level windows near the CPA read as crossings"
     # The data carry the effect the rule must withstand: the vertical size's growth makes the
@@ -116,7 +161,7 @@ def test_level_tracks_in_turbulence_read_as_parallel():
 @pytest.mark.parametrize("offset_at_cpa_m", [0.0, 3.0])
 def test_descent_through_the_own_altitude_reads_as_crossing(offset_at_cpa_m):
     """3 m/s down, crossing the own altitude at the CPA or 1 s before it."""
-    frac, _, n = _fractions(3.0, offset_at_cpa_m)
+    frac, _, n, _ = _fractions(3.0, offset_at_cpa_m)
     assert n > 300
     assert frac >= 0.9, f"only {frac:.3f} of {n} crossing windows near the CPA read as crossings"
 
@@ -125,13 +170,97 @@ def test_descent_crossing_after_the_cpa_mostly_reads_as_crossing():
     """Crossing 1 s after the CPA the intruder is 3-12 m above in these windows, and the
     L3x slope's noise grows with the offset (S_x errors scale L3x): fewer windows pass the
     significance test (docs/estimator.md gives the figure, about 80 %)."""
-    frac, _, n = _fractions(3.0, -3.0)
+    frac, _, n, _ = _fractions(3.0, -3.0)
     assert 0.7 <= frac, f"only {frac:.3f} of {n} windows read as crossings"
 
 
 def test_climb_reads_as_crossing_too():
-    frac, _, n = _fractions(-3.0, 0.0, seed=16)
+    frac, _, n, _ = _fractions(-3.0, 0.0, seed=16)
     assert frac >= 0.9, f"only {frac:.3f} of {n} climbing windows near the CPA read as crossings"
+
+
+def test_level_tracks_with_the_collapse_mode_read_as_parallel():
+    """The rendered replica's collapse rates near the CPA (S_x 6 %, S_y 1 % of the frames), and
+    the former analytic fit's (13 %, 7 %): frames whose S_x collapsed are left out of the L3x
+    fit instead of making its slope."""
+    frac, _, n, plain = _fractions(0.0, 15.0, collapse_x=0.06, collapse_y=0.01)
+    assert n > 300
+    assert frac < 0.05, f"{frac:.3f} of {n} level windows near the CPA read as crossings"
+    frac, _, n, plain = _fractions(0.0, 15.0, collapse_x=0.13, collapse_y=0.07)
+    assert frac < 0.06 and frac <= plain, f"{frac:.3f} of {n} level windows read as crossings (plain L3x rule {plain:.3f})"
+
+
+def test_descent_with_the_collapse_mode_reads_as_crossing():
+    """The descending crossing seen nearly edge-on: the rendered sensor's S_x collapses in 44 %
+    of the frames near the CPA, S_y in 31 %. The plain L3x fit loses most crossings (its slope
+    test fails on the jumps); fitting over the frames consistent in size keeps most, and where
+    fewer than four are left the L3 line over the vertical size's consistent frames decides.
+    With the lighter collapse of the former analytic fit (13 %, 7 %) about 90 % remain."""
+    frac, _, n, plain = _fractions(3.0, 0.0, collapse_x=0.45, collapse_y=0.30)
+    assert n > 300
+    assert frac >= 0.7 and plain <= 0.35, f"{frac:.3f} of {n} crossing windows read as crossings (plain L3x rule {plain:.3f})"
+    frac, _, n, plain = _fractions(3.0, 0.0, collapse_x=0.13, collapse_y=0.07)
+    assert frac >= 0.85 and frac > plain + 0.1, f"{frac:.3f} of {n} crossing windows read as crossings (plain L3x rule {plain:.3f})"
+
+
+def _oracle_window(vertical_speed_mps, offset_m, t_end_s=-2.0):
+    """Exact disc-model images of the close geometry's last 7 frames ending t_end_s before the
+    horizontal CPA (intruder ``offset_m`` above at the CPA, descending at ``vertical_speed_mps``)."""
+    t = t_end_s + (np.arange(7) - 6) / FPS
+    y_m = -(offset_m + vertical_speed_mps * t)
+    p = np.stack([np.full_like(t, SIDE_M), y_m, -CLOSING_MPS * t], axis=1)
+    img = disc_image_parameters(p, R_M, CAM_RAD, F_PX)
+    return t, img.x_px, img.y_px, img.sx_px.copy(), img.sy_px.copy()
+
+
+def test_collapsed_frames_are_left_out_of_the_slope_test():
+    # Level 15 m above; the last three frames lose a wing (S_x halved): the plain L3x line
+    # would see a climb of the ratio (a step), the rule ignores the three frames.
+    t, x, y, sx, sy = _oracle_window(0.0, 15.0)
+    cfg = EstimatorConfig()
+    assert not estimate(t, x, y, sx, sy, CAM_RAD, F_PX, cfg).crossing
+    sx_c = sx.copy()
+    sx_c[4:] *= 0.5
+    e = estimate(t, x, y, sx_c, sy, CAM_RAD, F_PX, cfg)
+    assert not e.crossing
+    assert _plain_l3x_crossing(list(zip(t, x, y, sx_c, sy)), 1.0, e, cfg)
+    # A 3 m/s descent through the own altitude at the CPA stays a crossing with two frames lost.
+    t, x, y, sx, sy = _oracle_window(3.0, 0.0)
+    sx[[2, 3]] *= 0.4
+    assert estimate(t, x, y, sx, sy, CAM_RAD, F_PX, cfg).crossing
+
+
+def test_without_enough_consistent_horizontal_sizes_the_vertical_size_decides():
+    t, x, y, sx, sy = _oracle_window(3.0, 0.0)
+    y = y + np.random.default_rng(3).normal(0.0, 0.5, 7)  # residuals well above rounding
+    cfg = EstimatorConfig()
+    sx_c = sx * np.array([1.0, 0.5, 1.0, 0.3, 0.45, 0.5, 1.0])  # four frames lost
+    e = estimate(t, x, y, sx_c, sy, CAM_RAD, F_PX, cfg)
+    assert e.crossing
+    # The tested line is L3 over all seven frames (S_y' is intact): its t statistic.
+    tau = t - t[-1]
+    l3_t = abs(e.fit.a3) / (max(e.fit.sigma3, cfg.l3_sigma_floor) / math.sqrt(((tau - tau.mean()) ** 2).sum()))
+    assert e.a3_t_stat == pytest.approx(l3_t, rel=1e-9)
+    # Neither size consistent on four frames: no usable size, no evidence of a crossing.
+    sy_c = sy * np.array([0.5, 1.0, 0.3, 1.0, 0.45, 1.0, 0.5])
+    e = estimate(t, x, y, sx_c, sy_c, CAM_RAD, F_PX, cfg)
+    assert not e.crossing and math.isnan(e.a3_t_stat)
+
+
+def test_batch_equals_single_windows_with_collapses():
+    rng = np.random.default_rng(7)
+    rows = []
+    for i in range(60):
+        t, x, y, sx, sy = _oracle_window(rng.choice([0.0, 3.0]), rng.choice([0.0, 15.0]), t_end_s=-rng.uniform(1.0, 4.0))
+        sx = sx * (1.0 + rng.normal(0.0, 0.03, 7)) * _collapse_factor(rng, 7, 0.4, 0.2, 0.6)
+        sy = sy * (1.0 + rng.normal(0.0, 0.05, 7)) * _collapse_factor(rng, 7, 0.3, 0.4, 0.6)
+        rows.append((t + 100.0 * i, x + rng.normal(0.0, 0.5, 7), y + rng.normal(0.0, 0.5, 7), sx, sy))
+    t, x, y, sx, sy = (np.array(c) for c in zip(*rows))
+    batch = estimate_batch(t, x, y, sx, sy, CAM_RAD, F_PX)
+    assert 0 < batch.crossing.sum() < len(batch) and np.isnan(batch.a3_t_stat).any()
+    for i in range(len(batch)):
+        single = estimate(t[i], x[i], y[i], sx[i], sy[i], CAM_RAD, F_PX)
+        np.testing.assert_equal(dataclasses.asdict(single), dataclasses.asdict(batch.item(i)))
 
 
 def _flown_fraction(campaign: str, runs: int, model_file: str | None = None) -> tuple[float, int]:
