@@ -54,6 +54,8 @@ __all__ = [
     "estimate",
     "estimate_batch",
     "estimate_window",
+    "slope_t_critical",
+    "student_t_central_mass",
     "wrap_angle_rad",
 ]
 
@@ -87,7 +89,9 @@ class EstimatorConfig:
 
     ``crossing_t_stat_min``
         the L3x slope is significant, ``|a3x| / se(a3x) >= crossing_t_stat_min`` (Student t
-        of the fitted slope);
+        of the fitted slope) for a line over the full window; a line over fewer (consistent)
+        frames needs the t value of the same two-sided significance at its degrees of
+        freedom;
     ``crossing_horizon_s``
         ``|t_C/y^x - t| <= crossing_horizon_s`` (an absolute cap: a slope that is zero up to
         rounding puts the crossing far away);
@@ -194,7 +198,8 @@ class CpaEstimate:
       plane (P2 and the interpolation were used), False for a parallel encounter (P1 is the
       3D minimum); ``tc_y_s`` the absolute crossing time ``-c3/a3`` of the L3 line (reported
       even when not accepted; inf/NaN when a3 = 0); ``a3_t_stat`` the t statistic of the
-      slope the rule tests, that of the L3x line (:class:`EstimatorConfig`).
+      slope the rule tests: the L3x line over the frames consistent in S̄x, or the L3 line
+      (:class:`EstimatorConfig`); NaN when neither size has enough consistent frames.
     Horizontal closest point P1 (eqs 6-8):
       ``tc_x_s`` absolute time, ``ttcpa_x_s = tc_x_s - t_s``, ``cpa_h_x = |CPA_x/x|``,
       ``beta_cpa_x_rad``, ``cpa_v_x`` vertical offset at P1 (``2 (c3 + a3 t_C/x)`` for a
@@ -406,6 +411,7 @@ def _fit_lines(t, x, y, sx, sy, f, cfg: EstimatorConfig):
     n, w = t.shape
     m = modified_image_parameters(x, y, sx, sy, f[:, None])
     l1, l2, l3 = _laws(m)
+    l3x = m.y_bar_px / m.sx_bar_px
 
     # Least squares against tau = t - t_ref (t_ref = last sample): c is the value at t_ref.
     t_ref = t[:, -1]
@@ -416,17 +422,21 @@ def _fit_lines(t, x, y, sx, sy, f, cfg: EstimatorConfig):
     inv_sxx = 1.0 / sxx
     dof = w - 2
 
-    # The three lines in one pass: rows [L1; L2; L3] (3n, w), each row fitted alone
-    # (the same per-row sums as fitting the laws one by one).
-    law = np.concatenate((l1, l2, l3))
-    dtau3 = np.concatenate((dtau, dtau, dtau))
+    # The four lines in one pass: rows [L1; L2; L3; L3x] (4n, w), each row fitted alone
+    # (the same per-row sums as fitting the laws one by one); L3x over the whole window is
+    # the vertical rule's line wherever every frame's S̄x is consistent.
+    law = np.concatenate((l1, l2, l3, l3x))
+    dtau4 = np.concatenate((dtau, dtau, dtau, dtau))
     mean = law.mean(axis=1)
     dev = law - mean[:, None]
-    a = np.einsum("ij,ij->i", dtau3, dev) * np.concatenate((inv_sxx, inv_sxx, inv_sxx))
-    c = mean - a * np.concatenate((tau_mean, tau_mean, tau_mean))
-    resid = dev - a[:, None] * dtau3
+    a = np.einsum("ij,ij->i", dtau4, dev) * np.concatenate((inv_sxx, inv_sxx, inv_sxx, inv_sxx))
+    c = mean - a * np.concatenate((tau_mean, tau_mean, tau_mean, tau_mean))
+    resid = dev - a[:, None] * dtau4
     sigma = np.sqrt(np.einsum("ij,ij->i", resid, resid) / dof)
-    return t_ref, a, c, sigma, mean, _vertical_test(tau, m, l3, cfg)
+    a3x, c3x = a[3 * n :], c[3 * n :]
+    t3x = np.abs(a3x) / (np.maximum(sigma[3 * n :], cfg.l3_sigma_floor) * np.sqrt(inv_sxx))
+    vt = _vertical_test(tau, m, l3x, l3, (a3x, c3x, t3x), cfg)
+    return t_ref, a[: 3 * n], c[: 3 * n], sigma[: 3 * n], mean[: 3 * n], vt
 
 
 #: Windows per block of the consistent-frame search (its (block, pairs, w) arrays stay small).
@@ -495,58 +505,97 @@ def _masked_line(tau, law, mask, sigma_floor: float):
     return a, c, np.abs(a) / (np.maximum(sigma, sigma_floor) / np.sqrt(sxx))
 
 
+def student_t_central_mass(t: float, dof: int) -> float:
+    """``P(|T| <= t)`` for a Student t variable with ``dof >= 1`` (integer) degrees of freedom
+    and ``t >= 0``, in closed form (Abramowitz & Stegun 26.7.3-4; pure Python, so the
+    estimator needs no statistics library)."""
+    th = math.atan(t / math.sqrt(dof))
+    s, c = math.sin(th), math.cos(th)
+    if dof % 2 == 1:
+        if dof == 1:
+            return 2.0 * th / math.pi
+        term = acc = c
+        for k in range(1, (dof - 3) // 2 + 1):
+            term *= (2 * k) / (2 * k + 1) * c * c
+            acc += term
+        return 2.0 / math.pi * (th + s * acc)
+    term = acc = 1.0
+    for k in range(1, (dof - 2) // 2 + 1):
+        term *= (2 * k - 1) / (2 * k) * c * c
+        acc += term
+    return s * acc
+
+
 @lru_cache(maxsize=64)
-def _t_critical(t_min: float, w: int, n_frames: int) -> float:
-    """The t value a slope fitted over ``n_frames`` frames needs for the two-sided significance
-    that ``t_min`` has for a full window of ``w`` frames (Student t, ``n - 2`` degrees of
-    freedom); ``t_min`` itself for a full window."""
+def slope_t_critical(t_min: float, w: int, n_frames: int) -> float:
+    """The t value a line's slope fitted over ``n_frames`` (>= 3) frames needs for the
+    two-sided significance that ``t_min`` has for a full window of ``w`` frames (Student t,
+    ``n - 2`` degrees of freedom); ``t_min`` itself for ``n_frames >= w``, inf when that
+    significance is below the float resolution."""
     if n_frames >= w:
         return float(t_min)
-    from scipy.special import stdtr, stdtrit
-
-    p_half = float(stdtr(w - 2, -float(t_min)))
-    if p_half <= 0.0:
+    mass = student_t_central_mass(float(t_min), w - 2)
+    if mass >= 1.0:
         return math.inf
-    return float(-stdtrit(n_frames - 2, p_half))
+    if mass <= 0.0:
+        return 0.0
+    dof = n_frames - 2
+    lo, hi = 0.0, 1.0
+    while student_t_central_mass(hi, dof) < mass:
+        lo, hi = hi, 2.0 * hi
+        if hi > 1e300:
+            return math.inf
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if mid in (lo, hi):
+            break
+        if student_t_central_mass(mid, dof) < mass:
+            lo = mid
+        else:
+            hi = mid
+    return hi
 
 
 @lru_cache(maxsize=64)
 def _t_critical_table(t_min: float, w: int, k_min: int) -> np.ndarray:
-    """:func:`_t_critical` for 0..w frames (inf below ``k_min``), indexed by the frame count."""
-    table = np.array([math.inf] * k_min + [_t_critical(t_min, w, k) for k in range(k_min, w + 1)])
+    """:func:`slope_t_critical` for 0..w frames (inf below ``k_min``), indexed by the frame count."""
+    table = np.array([math.inf] * k_min + [slope_t_critical(t_min, w, k) for k in range(k_min, w + 1)])
     table.setflags(write=False)
     return table
 
 
-def _vertical_test(tau, m: ModifiedImageParameters, l3, cfg: EstimatorConfig) -> dict:
+def _vertical_test(tau, m: ModifiedImageParameters, l3x, l3, full_l3x, cfg: EstimatorConfig) -> dict:
     """The vertical rule's slope test of (n, w) windows (EstimatorConfig, docs/estimator.md):
     the line of ``L3x = ȳ / S̄x`` over the frames consistent in ``S̄x``, or, with fewer than
     ``crossing_min_frames`` of those, that of ``L3 = ȳ / S̄y'`` over the frames consistent in
-    ``S̄y'``. Returns (n,) arrays: the tested line's slope ``a`` and value ``c`` at tau = 0,
-    its slope's t statistic ``t`` and the critical value ``t_crit`` (inf where neither size
-    has enough consistent frames, with ``t`` NaN)."""
+    ``S̄y'``. ``full_l3x``: (slope, value at tau = 0, t statistic) of the L3x line over every
+    frame, used where all frames are consistent. Returns (n,) arrays: the tested line's slope
+    ``a`` and value ``c`` at tau = 0, its slope's t statistic ``t`` and the critical value
+    ``t_crit`` (inf where neither size has enough consistent frames, with ``t`` NaN)."""
     n, w = tau.shape
     tol, k_min = cfg.crossing_size_tolerance, cfg.crossing_min_frames
-    crit_table = _t_critical_table(cfg.crossing_t_stat_min, w, k_min)
     mask_x, cnt_x = _consistent_frames(tau, 1.0 / m.sx_bar_px, tol)
-    ok_x = cnt_x >= k_min
-    a = np.full(n, np.nan)
-    c = np.full(n, np.nan)
-    t = np.full(n, np.nan)
-    crit = np.full(n, math.inf)
+    a, c, t = (v.copy() for v in full_l3x)
+    crit = np.full(n, float(cfg.crossing_t_stat_min))
+    partial = np.flatnonzero(cnt_x < w)
+    if partial.size == 0:
+        return {"a": a, "c": c, "t": t, "t_crit": crit}
+    crit_table = _t_critical_table(cfg.crossing_t_stat_min, w, k_min)
     with np.errstate(divide="ignore", invalid="ignore"):
-        if ok_x.any():
-            ix = np.flatnonzero(ok_x)
-            a[ix], c[ix], t[ix] = _masked_line(tau[ix], (m.y_bar_px / m.sx_bar_px)[ix], mask_x[ix], cfg.l3_sigma_floor)
+        ix = partial[cnt_x[partial] >= k_min]
+        if ix.size:
+            a[ix], c[ix], t[ix] = _masked_line(tau[ix], l3x[ix], mask_x[ix], cfg.l3_sigma_floor)
             crit[ix] = crit_table[cnt_x[ix]]
-        if not ok_x.all():
-            iy = np.flatnonzero(~ok_x)
+        iy = partial[cnt_x[partial] < k_min]
+        if iy.size:
+            a[iy] = c[iy] = t[iy] = np.nan
+            crit[iy] = math.inf
             mask_y, cnt_y = _consistent_frames(tau[iy], 1.0 / m.sy_bar_px[iy], tol)
-            iy_ok = cnt_y >= k_min
-            if iy_ok.any():
-                sel = iy[iy_ok]
-                a[sel], c[sel], t[sel] = _masked_line(tau[sel], l3[sel], mask_y[iy_ok], cfg.l3_sigma_floor)
-                crit[sel] = crit_table[cnt_y[iy_ok]]
+            ok = cnt_y >= k_min
+            if ok.any():
+                sel = iy[ok]
+                a[sel], c[sel], t[sel] = _masked_line(tau[sel], l3[sel], mask_y[ok], cfg.l3_sigma_floor)
+                crit[sel] = crit_table[cnt_y[ok]]
     return {"a": a, "c": c, "t": t, "t_crit": crit}
 
 

@@ -101,6 +101,24 @@ def test_no_relative_motion_is_flagged_invalid():
     assert not est.valid and math.isnan(est.ttcpa_s)
 
 
+def test_slope_t_critical_keeps_the_full_window_significance():
+    """The vertical rule's t threshold for a line over fewer frames (docs/estimator.md): the
+    Student t quantile of the full window's two-sided significance, in closed form."""
+    from scipy.stats import t as student_t
+
+    from estimator.core import slope_t_critical, student_t_central_mass
+
+    for dof in (1, 2, 3, 5, 8, 31):
+        for tv in (0.2, 1.0, 3.0, 12.0):
+            assert student_t_central_mass(tv, dof) == pytest.approx(1.0 - 2.0 * student_t.sf(tv, dof), abs=1e-12)
+    for t_min, w in ((3.0, 7), (2.0, 7), (3.0, 12)):
+        assert slope_t_critical(t_min, w, w) == t_min
+        for n in range(3, w):
+            assert slope_t_critical(t_min, w, n) == pytest.approx(student_t.isf(student_t.sf(t_min, w - 2), n - 2), rel=1e-10)
+    assert [round(slope_t_critical(3.0, 7, n), 2) for n in (4, 5, 6)] == [5.63, 3.89, 3.29]
+    assert slope_t_critical(0.0, 7, 4) == 0.0 and slope_t_critical(1e6, 7, 4) == math.inf
+
+
 def test_wrap_angle_half_open_interval():
     assert wrap_angle_rad(math.pi) == math.pi
     assert wrap_angle_rad(-math.pi) == math.pi
