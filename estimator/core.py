@@ -19,7 +19,9 @@ Per window (arrays over the frames of one sliding window) the chain is:
    (:func:`linear_laws`) and their least-squares lines ``L = c + a tau``;
 3. the horizontal closest point P1 (eqs 6-7);
 4. the vertical rule: crossing the own horizontal plane or parallel to it, decided on the
-   line of ``L3x = ȳ/S̄x`` (see :class:`EstimatorConfig`);
+   line of ``L3x = ȳ/S̄x`` over the frames whose S̄x is consistent with the linear law of
+   ``1/S̄x`` (collapsed frames, a lost wing, left out), or on L3 where too few are
+   (:func:`_vertical_test`, :class:`EstimatorConfig`);
 5. for a crossing, the crossing point P2 (eqs 9-10) and the 3D minimum by interpolation
    (eqs 11-14); for a parallel encounter P1 with ``CPA'_y/y = 2 mean(L3)`` (eq 8).
 
@@ -574,14 +576,14 @@ def _vertical_test(tau, m: ModifiedImageParameters, l3x, l3, full_l3x, cfg: Esti
     ``t_crit`` (inf where neither size has enough consistent frames, with ``t`` NaN)."""
     n, w = tau.shape
     tol, k_min = cfg.crossing_size_tolerance, cfg.crossing_min_frames
-    mask_x, cnt_x = _consistent_frames(tau, 1.0 / m.sx_bar_px, tol)
     a, c, t = (v.copy() for v in full_l3x)
     crit = np.full(n, float(cfg.crossing_t_stat_min))
-    partial = np.flatnonzero(cnt_x < w)
-    if partial.size == 0:
-        return {"a": a, "c": c, "t": t, "t_crit": crit}
-    crit_table = _t_critical_table(cfg.crossing_t_stat_min, w, k_min)
     with np.errstate(divide="ignore", invalid="ignore"):
+        mask_x, cnt_x = _consistent_frames(tau, 1.0 / m.sx_bar_px, tol)
+        partial = np.flatnonzero(cnt_x < w)
+        if partial.size == 0:
+            return {"a": a, "c": c, "t": t, "t_crit": crit}
+        crit_table = _t_critical_table(cfg.crossing_t_stat_min, w, k_min)
         ix = partial[cnt_x[partial] >= k_min]
         if ix.size:
             a[ix], c[ix], t[ix] = _masked_line(tau[ix], l3x[ix], mask_x[ix], cfg.l3_sigma_floor)
