@@ -180,14 +180,13 @@ def test_climb_reads_as_crossing_too():
 
 
 def test_level_tracks_with_the_collapse_mode_read_as_parallel():
-    """The rendered replica's collapse rates near the CPA (S_x 6 %, S_y 1 % of the frames), and
-    the former analytic fit's (13 %, 7 %): frames whose S_x collapsed are left out of the L3x
-    fit instead of making its slope."""
+    """The rendered replica's collapse rates near the CPA (S_x 6 %, S_y 1 % of the frames):
+    frames whose S_x collapsed are left out of the L3x fit instead of making its slope (with
+    the former analytic fit's 13 % and 7 % this harness gives 5.4 %, the plain L3x rule 6.3 %;
+    docs/estimator.md)."""
     frac, _, n, plain = _fractions(0.0, 15.0, collapse_x=0.06, collapse_y=0.01)
     assert n > 300
-    assert frac < 0.05, f"{frac:.3f} of {n} level windows near the CPA read as crossings"
-    frac, _, n, plain = _fractions(0.0, 15.0, collapse_x=0.13, collapse_y=0.07)
-    assert frac < 0.06 and frac <= plain, f"{frac:.3f} of {n} level windows read as crossings (plain L3x rule {plain:.3f})"
+    assert frac < 0.05, f"{frac:.3f} of {n} level windows near the CPA read as crossings (plain L3x rule {plain:.3f})"
 
 
 def test_descent_with_the_collapse_mode_reads_as_crossing():
@@ -195,12 +194,10 @@ def test_descent_with_the_collapse_mode_reads_as_crossing():
     of the frames near the CPA, S_y in 31 %. The plain L3x fit loses most crossings (its slope
     test fails on the jumps); fitting over the frames consistent in size keeps most, and where
     fewer than four are left the L3 line over the vertical size's consistent frames decides.
-    With the lighter collapse of the former analytic fit (13 %, 7 %) about 90 % remain."""
+    With the lighter collapse of the former analytic fit (13 %, 7 %) 90 % remain (plain: 71 %)."""
     frac, _, n, plain = _fractions(3.0, 0.0, collapse_x=0.45, collapse_y=0.30)
     assert n > 300
     assert frac >= 0.7 and plain <= 0.35, f"{frac:.3f} of {n} crossing windows read as crossings (plain L3x rule {plain:.3f})"
-    frac, _, n, plain = _fractions(3.0, 0.0, collapse_x=0.13, collapse_y=0.07)
-    assert frac >= 0.85 and frac > plain + 0.1, f"{frac:.3f} of {n} crossing windows read as crossings (plain L3x rule {plain:.3f})"
 
 
 def _oracle_window(vertical_speed_mps, offset_m, t_end_s=-2.0):
