@@ -163,3 +163,49 @@ def test_view_elevation_oracle():
     assert f(own, own + np.array([50.0, 0.0, 0.0]), (0.0, 0.0, 0.0)) == pytest.approx(0.0)
     # A 10 deg nose-up intruder ahead, level with the camera: the camera sees its underside.
     assert f(own, own + np.array([50.0, 0.0, 0.0]), (0.0, math.radians(10.0), math.pi)) == pytest.approx(-10.0, abs=1e-9)
+
+
+def test_probit_detection_with_width_and_plateau_per_contrast_node():
+    """p = p_max(c) Phi((ln S - ln S50(c)) / w(c)), each table interpolated in the contrast
+    (ln S50 in its logarithm); the sensor's detected fraction on a fixed box is that p."""
+    from scipy.special import ndtr
+
+    m = replace(EXACT, det_link="probit", det_contrast_nodes=(-0.6, 0.0), det_s50_table_px=(4.0, 16.0),
+                det_log_scale_table=(0.2, 0.4), det_pmax_table=(1.0, 0.5))
+    c, size = -0.15, np.array([2.0, 6.0, 12.0, 40.0])
+    s50, w, pm = math.exp(0.25 * math.log(4.0) + 0.75 * math.log(16.0)), 0.25 * 0.2 + 0.75 * 0.4, 0.25 * 1.0 + 0.75 * 0.5
+    assert detection_probability(size, c, m) == pytest.approx(pm * ndtr((np.log(size) - math.log(s50)) / w))
+    assert float(detection_probability(s50, c, m)) == pytest.approx(pm / 2)
+    # Beyond the end nodes the tables hold their end values.
+    assert float(detection_probability(1e4, 0.5, m)) == pytest.approx(0.5)
+    hit = np.isfinite(_series(m, n=6000, sx=12.0, sy=4.0, contrast=c)[:, 0])
+    assert hit.mean() == pytest.approx(float(detection_probability(12.0, c, m)), abs=0.025)
+    # The logistic link with the same tables: the logistic of the same argument.
+    lg = replace(m, det_link="logistic")
+    assert float(detection_probability(12.0, c, lg)) == pytest.approx(pm / (1 + math.exp(-(math.log(12.0) - math.log(s50)) / w)))
+
+
+def test_size_errors_against_the_contrast():
+    """The contrast terms: the collapse probability's logit shifted by d(c), the uncollapsed
+    relative error b + s (shift(c) + scale(c) z); the sensor's frames follow them."""
+    m = replace(EXACT, sx_collapse_table=(0.2,), sx_sigma_table=(0.05,), sy_bias_table=(0.1,), sy_sigma_table=(0.1,),
+                size_contrast_nodes=(-0.6, 0.0), sx_collapse_contrast_logit=(0.0, 2.0), sy_collapse_contrast_logit=(0.0, 0.0),
+                sx_core_contrast_shift=(0.0, 0.0), sy_core_contrast_shift=(0.0, -2.0),
+                sx_core_contrast_scale=(1.0, 1.0), sy_core_contrast_scale=(1.0, 0.5))
+    p_dark = float(m.collapse_probability("sx", 20.0, 5.0, -0.6))
+    p_faint = float(m.collapse_probability("sx", 20.0, 5.0, 0.0))
+    assert p_dark == pytest.approx(0.2)
+    assert p_faint == pytest.approx(1 / (1 + 4.0 * math.exp(-2.0)))
+    b, s = m.core_error("sy", 20.0, 5.0, 0.0)
+    assert (float(b), float(s)) == pytest.approx((0.1 - 2.0 * 0.1, 0.05))
+    for c, pc, (bb, ss) in ((-0.6, p_dark, (0.1, 0.1)), (0.0, p_faint, (-0.1, 0.05))):
+        out = _series(m, n=6000, contrast=c)
+        rx, ry = out[:, 0] / 20.0, out[:, 1] / 6.0 - 1.0
+        assert (rx < 0.6).mean() == pytest.approx(pc, abs=0.03), c
+        assert np.mean(ry) == pytest.approx(bb, abs=0.01) and np.std(ry) == pytest.approx(ss, rel=0.08), c
+    # A model without contrast terms is unchanged by the contrast.
+    plain = replace(m, **{k: (0.0,) if not k.endswith("scale") else (1.0,) for k in
+                          ("sx_collapse_contrast_logit", "sy_collapse_contrast_logit", "sx_core_contrast_shift", "sy_core_contrast_shift",
+                           "sx_core_contrast_scale", "sy_core_contrast_scale")}, size_contrast_nodes=(0.0,))
+    a, b2 = _series(plain, n=300, contrast=-0.6), _series(plain, n=300, contrast=0.3)
+    assert np.array_equal(a, b2)

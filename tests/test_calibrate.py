@@ -106,12 +106,20 @@ def test_fit_recovers_detection_against_size_and_contrast(fitted):
 @pytest.mark.slow
 def test_fit_recovers_the_collapse_mixture_and_the_core_errors(fitted):
     m = fitted.model
-    for size in (6.0, 12.0, 24.0):
-        for view in (3.0, 15.0):
-            for name, tol in (("sx_collapse_table", 0.06), ("sy_collapse_table", 0.04), ("sx_bias_table", 0.025),
-                              ("sx_sigma_table", 0.025), ("sy_bias_table", 0.05), ("sy_sigma_table", 0.04)):
-                got, want = m.view_table(name, size, view), TRUE_MODEL.view_table(name, size, view)
-                assert got == pytest.approx(want, abs=tol), (name, size, view)
+    # The model's predictions (tables with their contrast terms; the generating model has none,
+    # so the fitted terms must leave them as they are at every contrast). Conditioned on a
+    # contrast, a cell holds the encounters near that contrast only (~80 of the 320, whose
+    # collapses persist for seconds): a sampling error of about 0.02 in S_y's 10 % collapse,
+    # 0.03 in S_x's 25 %, so the tolerances are 3 of these.
+    for c in (-0.7, -0.4, -0.1):
+        for size in (6.0, 12.0, 24.0):
+            for view in (3.0, 15.0):
+                for ax, tol in (("sx", 0.09), ("sy", 0.06)):
+                    got, want = m.collapse_probability(ax, size, view, c), TRUE_MODEL.collapse_probability(ax, size, view, c)
+                    assert float(got) == pytest.approx(float(want), abs=tol), (ax, size, view, c)
+                for ax, tb, ts in (("sx", 0.025, 0.025), ("sy", 0.05, 0.04)):
+                    (gb, gs), (wb, ws) = m.core_error(ax, size, view, c), TRUE_MODEL.core_error(ax, size, view, c)
+                    assert (float(gb), float(gs)) == pytest.approx((float(wb), float(ws)), abs=max(tb, ts)), (ax, size, view, c)
     assert m.sx_collapse_ratio_quantiles == pytest.approx(TRUE_MODEL.sx_collapse_ratio_quantiles, abs=0.04)
     for size in (6.0, 12.0, 24.0):
         for name, tol in (("cx_bias_table_px", 0.08), ("cx_sigma_table_px", 0.08), ("cy_bias_table_px", 0.06), ("cy_sigma_table_px", 0.06)):
@@ -146,6 +154,42 @@ def test_residual_table_rates_and_collapse_match_per_bin(fitted):
             assert abs(r["sx_collapse_rendered"] - r["sx_collapse_model"]) < 0.05, r
 
 
+def test_collapse_logit_and_detection_curve_recover_their_contrast_terms():
+    """Unit fits on Bernoulli draws from known models: the additive collapse logit with its
+    contrast term, and the probit detection curve with a width and a plateau per contrast node."""
+    from scipy.special import ndtr
+
+    from sim.offline.calibrate import additive_collapse, fit_detection_curve, hat_weights
+
+    rng = np.random.default_rng(11)
+    n = 20000
+    si, vi = rng.integers(0, 3, n), rng.integers(0, 2, n)
+    c = rng.uniform(-0.8, 0.2, n)
+    nodes = (-0.8, -0.3, 0.2)
+    a, b, d = np.array([-2.0, -1.0, -1.5]), np.array([0.0, -0.5]), np.array([-1.0, 0.0, 2.0])
+    z = a[si] + b[vi] + np.interp(c, nodes, d)
+    hit = rng.random(n) < 1 / (1 + np.exp(-z))
+    table, dd = additive_collapse(si, vi, hit, 3, 2, hat_weights(nodes, c))
+    # The fitted predictions at every cell and contrast node, against the truth.
+    for i in range(3):
+        for j in range(2):
+            for k in range(3):
+                want = 1 / (1 + np.exp(-(a[i] + b[j] + d[k])))
+                p = np.clip(table[i, j], 1e-9, 1 - 1e-9)
+                got = 1 / (1 + (1 - p) / p * np.exp(-dd[k]))
+                assert got == pytest.approx(want, abs=0.05), (i, j, k)
+    n = 6000
+    c = c[:n]
+    size = np.exp(rng.uniform(math.log(1.5), math.log(60.0), n))
+    s50, w, pm = np.array([3.0, 8.0, 12.0]), np.array([0.3, 0.2, 0.25]), np.array([1.0, 0.9, 0.4])
+    p_true = np.interp(c, nodes, pm) * ndtr((np.log(size) - np.interp(c, nodes, np.log(s50))) / np.interp(c, nodes, w))
+    det = rng.random(n) < p_true
+    fs50, fw, fpm = fit_detection_curve(size, c, det, nodes, per_node_width=True, link="probit", per_node_pmax=True)
+    assert fs50 == pytest.approx(tuple(s50), rel=0.15)
+    assert fw == pytest.approx(tuple(w), abs=0.08)
+    assert fpm == pytest.approx(tuple(pm), abs=0.07)
+
+
 def test_independent_frames_fit_a_zero_time_constant(tmp_path):
     """Frames drawn independently (tau 0) must not come out correlated."""
     model = replace(TRUE_MODEL, det_tau_s=0.0, sx_tau_s=0.0, sx_collapse_tau_s=0.0, sx_collapse_slow_frac=0.0)
@@ -174,7 +218,13 @@ def test_fitted_model_file_loads_into_a_scenario(synthetic_dir, tmp_path, capsys
     assert float(loaded.s50_px(-0.4)) == pytest.approx(float(TRUE_MODEL.s50_px(-0.4)), rel=0.1)
     # Explicit scenario values still win over the file's.
     assert AnalyticSensorModel(model_file=str(out), det_tau_s=1.5).resolved().det_tau_s == 1.5
-    assert loaded.det_size_factor_table[-1] == pytest.approx(0.8, abs=0.1)
+    # The large targets lost again (size factor 0.8 at 24 px): the size factor and the plateau
+    # per contrast node trade off, so compare what they predict.
+    from sim.sensors.analytic import detection_probability
+
+    for c in (-0.6, -0.3):
+        assert float(detection_probability(30.0, c, loaded)) == pytest.approx(float(detection_probability(30.0, c, TRUE_MODEL)), abs=0.08)
+    assert "size errors per contrast bin" in text
 
 
 def test_shipped_models_load_and_are_the_default():

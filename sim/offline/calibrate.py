@@ -8,18 +8,21 @@ frames whose true box lies inside the image this module fits every table of
 
 - **the horizon rule**: the distance above the visible horizon below which the detector
   misses even well-resolved targets; frames below it are left out of the detection fit;
-- **detection**: maximum likelihood of ``g(S) p_max / (1 + exp(-(ln S - ln S50(c)) / w))`` with
-  ``ln S50`` a piecewise-linear function of the contrast on nodes at the data's contrast
-  quantiles (a weak penalty on the change of slope keeps nodes the data hardly constrains smooth),
-  alternated twice with the factor ``g`` per size node (detected over predicted frames of the
-  node, shrunk towards 1 by ten predicted frames);
+- **detection**: maximum likelihood of ``g(S) p_max(c) Phi((ln S - ln S50(c)) / w(c))`` (the
+  probit link, ``DET_LINK``) with ``ln S50``, the width and the plateau piecewise linear in the
+  contrast on ``DET_CONTRAST_NODES`` nodes evenly spaced between the frames' 5 % and 95 %
+  contrast quantiles (a weak penalty on the change of slope keeps nodes the data hardly
+  constrains smooth), alternated twice with the factor ``g`` per size node (detected over
+  predicted frames of the node, shrunk towards 1 by ten predicted frames);
 - **sizes**, per axis and per (size node, view node) cell (each frame in its nearest cell):
   the collapse probability (measured under ``COLLAPSE_RATIO`` of truth) as an additive logit
-  model in size and view (fitted by maximum likelihood over all frames), and the median and
-  robust spread (1.4826 MAD) of the relative error of the other frames, each shrunk towards
-  its size row's pooled value with the weight of ``CELL_PRIOR`` frames; a cell with fewer
-  than ``MIN_CELL`` frames takes its size row's pooled values (or all frames'); the collapsed
-  ratio's quantiles pooled over all cells;
+  model in size, view and contrast (the contrast term linear between nodes at the detected
+  frames' contrast quantiles; fitted by maximum likelihood over all frames), and the median
+  and robust spread (1.4826 MAD) of the relative error of the other frames, each shrunk
+  towards its size row's pooled value with the weight of ``CELL_PRIOR`` frames; a cell with
+  fewer than ``MIN_CELL`` frames takes its size row's pooled values (or all frames'); with
+  a shift and scale of the standardised error per contrast node, by backfitting against the
+  tables; the collapsed ratio's quantiles pooled over all cells;
 - **centroid**: per size node the median and robust spread of detected minus true centre of
   the uncollapsed frames; on collapsed frames the spread of the x shift in units of the lost
   half width;
@@ -34,8 +37,8 @@ frames whose true box lies inside the image this module fits every table of
 
 It writes the fitted model as TOML (an ``[analytic_sensor]`` table a scenario loads with
 ``model_file``) and prints the residuals: per size bin the rendered against the model's
-detection rate, collapse fractions and relative size bias and spread; the detection rate per
-contrast bin; per channel the fitted tau and the lag-1..3 correlation, model against rendered.
+detection rate, collapse fractions and relative size bias and spread; the detection rate and
+the size errors per contrast bin; per channel the fitted tau and the lag-1..3 correlation, model against rendered.
 docs/analytic_sensor.md describes the procedure, the shipped fit and its limits.
 """
 
@@ -56,7 +59,7 @@ from sim.sensors.analytic import CHANNELS, COLLAPSE_RATIO, RATIO_PROBS, Analytic
 
 __all__ = ["CalibrationError", "CalibrationData", "CalibrationResult", "load_calibration_data", "fit_model", "fit_clutter",
            "residual_table", "format_residuals", "write_model", "model_toml", "add_calibrate_arguments", "run_calibrate",
-           "bivariate_normal_cdf", "SIZE_NODES_PX", "VIEW_NODES_DEG"]
+           "bivariate_normal_cdf", "additive_collapse", "fit_detection_curve", "hat_weights", "SIZE_NODES_PX", "VIEW_NODES_DEG"]
 
 #: Columns of frames.parquet the fit needs.
 REQUIRED = ("true_visible", "true_x_px", "true_y_px", "true_sx_px", "true_sy_px",
@@ -79,6 +82,15 @@ MAX_LAG_FRAMES = max(LAGS)
 TAU_GRID_S = np.concatenate([[0.0], np.geomspace(0.02, 20.0, 90)])
 SLOW_TAU_GRID_S = np.geomspace(0.3, 30.0, 40)
 SLOW_FRAC_GRID = np.linspace(0.0, 1.0, 41)
+
+
+#: The detection curve's link: the normal distribution function (its tails are thinner than
+#: the logistic's; on the shipped calibration campaign 11 log-likelihood units better with the
+#: same parameters, and it keeps faint targets far below their S50 undetected, as the
+#: rendered detector leaves them: 0 of 730 frames of 3.5-5 px at contrasts above -0.35).
+DET_LINK = "probit"
+#: Contrast nodes of the detection curve (S50, width and plateau on each).
+DET_CONTRAST_NODES = 7
 
 
 class CalibrationError(ValueError):
@@ -369,12 +381,12 @@ def _binary_lag_corr(a1, a2, p1, p2, rho):
     return obs, ((e12 - m1 * m2) / var if var > 0 else None)
 
 
-def _channel_scores(model: AnalyticSensorModel, ax: str, err: np.ndarray, size, view, ok) -> np.ndarray:
+def _channel_scores(model: AnalyticSensorModel, ax: str, err: np.ndarray, size, view, ok, contrast=None) -> np.ndarray:
     """The latent normal scores of one Gaussian channel over the frames ``ok``: the error
-    standardised by the model's bias and spread at each frame's size (and view), then
-    rank-transformed (NaN elsewhere)."""
+    standardised by the model's bias and spread at each frame's size (and view and contrast),
+    then rank-transformed (NaN elsewhere)."""
     if ax in ("sx", "sy"):
-        b, s = model.view_table(f"{ax}_bias_table", size, view), model.view_table(f"{ax}_sigma_table", size, view)
+        b, s = model.core_error(ax, size, view, np.zeros(np.shape(size)) if contrast is None else contrast)
     else:
         b, s = model.size_table(f"{ax}_bias_table_px", size), model.size_table(f"{ax}_sigma_table_px", size)
     return _normal_scores(np.where(ok, (err - b) / np.maximum(s, 1e-6), np.nan))
@@ -392,41 +404,57 @@ def _nearest(nodes, v, log: bool):
     return np.argmin(np.abs(x[:, None] - c[None, :]), axis=1)
 
 
-def _fit_logistic(size, contrast, hit, nodes, factor=None) -> tuple[tuple[float, ...], float, float]:
+def fit_detection_curve(size, contrast, hit, nodes, factor=None, per_node_width: bool = False, link: str = "logistic",
+                  per_node_pmax: bool = False):
     """(S50 per contrast node, log-size width, p_max) by penalised maximum likelihood, the
-    probability multiplied by ``factor`` per frame (default 1)."""
+    probability multiplied by ``factor`` per frame (default 1). ``per_node_width``: the width
+    is a tuple, one per contrast node (linear between nodes, as the model interpolates it),
+    with the same smoothness penalty on its logarithm as on ln S50. ``per_node_pmax``: the
+    plateau p_max too (a tuple; the same penalty on its logit)."""
     factor = np.ones(size.size) if factor is None else factor
     from scipy.optimize import minimize
+    from scipy.special import ndtr
 
     ls = np.log(size)
     nodes = np.asarray(nodes, float)
     n = len(nodes)
     h = float(np.mean(np.diff(nodes))) if n >= 2 else 1.0
 
+    nw = n if per_node_width else 1
+    npm = n if per_node_pmax else 1
+
     def unpack(theta):
-        return theta[:n], math.exp(theta[n]), 1.0 / (1.0 + math.exp(-theta[n + 1]))
+        return theta[:n], np.exp(theta[n:n + nw]), 1.0 / (1.0 + np.exp(-theta[n + nw:n + nw + npm]))
+
+    def smooth(v):
+        # The change of slope between neighbouring segments (zero for a value linear in the
+        # contrast, whatever the node spacing), in units of the mean spacing.
+        return 2.0 * float(np.sum((np.diff(np.diff(v) / np.diff(nodes)) * h) ** 2)) if n >= 3 else 0.0
 
     def nll(theta):
         l50, w, pm = unpack(theta)
-        z = (ls - np.interp(contrast, nodes, l50)) / w
-        p = np.clip(factor * pm / (1.0 + np.exp(-np.clip(z, -50, 50))), 1e-9, 1 - 1e-9)
-        # Smoothness: the change of slope between neighbouring segments (zero for ln S50
-        # linear in the contrast, whatever the node spacing), in units of the mean spacing.
-        pen = 2.0 * float(np.sum((np.diff(np.diff(l50) / np.diff(nodes)) * h) ** 2)) if n >= 3 else 0.0
+        wf = np.interp(contrast, nodes, w) if per_node_width else w[0]
+        pmf = np.interp(contrast, nodes, pm) if per_node_pmax else pm[0]
+        z = (ls - np.interp(contrast, nodes, l50)) / wf
+        curve = ndtr(np.clip(z, -50, 50)) if link == "probit" else 1.0 / (1.0 + np.exp(-np.clip(z, -50, 50)))
+        p = np.clip(factor * pmf * curve, 1e-12, 1 - 1e-12)
+        pen = smooth(l50) + (smooth(np.log(w)) if per_node_width else 0.0) + (smooth(theta[n + nw:]) if per_node_pmax else 0.0)
         return -float(np.sum(hit * np.log(p) + (~hit) * np.log1p(-p))) + pen
 
     l0 = math.log(float(np.median(size[hit]))) if hit.any() else math.log(float(np.median(size)))
     best = None
     for start in (l0, l0 + 0.5, l0 - 0.5):
-        theta0 = np.array([start] * n + [math.log(0.25), 4.0])
+        theta0 = np.array([start] * n + [math.log(0.25)] * nw + [4.0 if npm == 1 else 3.0] * npm)
         r = minimize(nll, theta0, method="L-BFGS-B",
-                     bounds=[(math.log(0.5), math.log(2000.0))] * n + [(math.log(0.02), math.log(3.0)), (0.0, 12.0)])
+                     bounds=[(math.log(0.5), math.log(2000.0))] * n + [(math.log(0.02), math.log(3.0))] * nw + [(0.0 if npm == 1 else -8.0, 12.0)] * npm)
         if best is None or r.fun < best.fun:
             best = r
     l50, w, pm = unpack(best.x)
     if hit.all():
-        pm = 1.0
-    return tuple(round(float(math.exp(v)), 4) for v in l50), float(w), float(pm)
+        pm = np.ones(npm)
+    width = tuple(round(float(v), 4) for v in w) if per_node_width else float(w[0])
+    plateau = tuple(round(float(v), 4) for v in pm) if per_node_pmax else float(pm[0])
+    return tuple(round(float(math.exp(v)), 4) for v in l50), width, plateau
 
 
 def _fit_margin(above: np.ndarray, hit: np.ndarray, size: np.ndarray, min_size_px: float = 6.0, min_frames: int = 10) -> float | None:
@@ -459,7 +487,7 @@ def _clip(name: str, value: float) -> float:
     return float(value)
 
 
-def _cell_tables(size, view, values, is_collapse, min_cell=MIN_CELL, prior=CELL_PRIOR):
+def _cell_tables(size, view, values, is_collapse, min_cell=MIN_CELL, prior=CELL_PRIOR, wc=None, collapse=True):
     """Per (size node, view node) cell: collapse probability, median and robust spread of the
     uncollapsed values. Each cell's values are shrunk towards its size row's pooled ones with
     the weight of ``prior`` frames (n x cell + prior x row) / (n + prior): frames of one
@@ -500,31 +528,92 @@ def _cell_tables(size, view, values, is_collapse, min_cell=MIN_CELL, prior=CELL_
                 sig[i, j] = (w * c[2] + (1 - w) * r[2]) if np.isfinite(c[2]) else r[2]
             else:
                 pc[i, j], bias[i, j], sig[i, j] = r[0], r[1], r[2]
-    return _additive_collapse(si, vi, is_collapse, ns, nv), np.nan_to_num(bias), np.nan_to_num(sig)
+    table, d = additive_collapse(si, vi, is_collapse, ns, nv, wc) if collapse else (None, None)
+    return table, d, np.nan_to_num(bias), np.nan_to_num(sig)
 
 
-def _additive_collapse(si, vi, is_collapse, ns: int, nv: int) -> np.ndarray:
-    """Collapse probability per (size node, view node) cell as ``logistic(a_i + b_j)``: an
-    additive logit model fitted by maximum likelihood to every detected frame (a weak ridge
-    penalty of 0.05 per parameter keeps rows and columns without data near the others), so
-    a sparse cell borrows from its size row and its view column alike."""
+def _contrast_core_terms(size, view, contrast, values, is_collapse, nodes, min_cell=MIN_CELL, prior=CELL_PRIOR):
+    """The size x view tables of the uncollapsed relative error (bias, spread) and, per
+    contrast node, the shift and scale of the standardised error (see
+    AnalyticSensorModel.core_error), by backfitting: the contrast terms from the errors
+    standardised by the tables, the tables from the errors with the contrast terms taken out,
+    twice. A node's terms are the robust median and spread of the standardised errors of the
+    frames nearest it, shrunk towards (0, 1) with the weight of ``prior`` frames; with fewer
+    than ``min_cell`` frames (0, 1)."""
+    ci = np.argmin(np.abs(contrast[:, None] - np.asarray(nodes, float)[None, :]), axis=1)
+    nc = len(nodes)
+    shift, scale = np.zeros(nc), np.ones(nc)
+    adj = values.copy()
+    core = ~is_collapse
+    for _ in range(3):
+        _, _, bias, sig = _cell_tables(size, view, adj, is_collapse, min_cell, prior, collapse=False)
+        tmp = AnalyticSensorModel(size_nodes_px=tuple(SIZE_NODES_PX), view_nodes_deg=tuple(VIEW_NODES_DEG),
+                                  sx_bias_table=tuple(np.ravel(bias)), sx_sigma_table=tuple(np.ravel(sig)))
+        b = tmp.view_table("sx_bias_table", size, view)
+        s_ = np.maximum(tmp.view_table("sx_sigma_table", size, view), 1e-6)
+        u = (values - b) / s_
+        for k in range(nc):
+            m = core & (ci == k)
+            if m.sum() >= min_cell:
+                med, spr = _robust(u[m])
+                w = m.sum() / (m.sum() + prior)
+                shift[k], scale[k] = w * med, w * spr + (1 - w) * 1.0
+            else:
+                shift[k], scale[k] = 0.0, 1.0
+        # Normalise: over the uncollapsed frames the terms average to (0, 1), the tables keep the level.
+        sh_f, sc_f = np.interp(contrast, nodes, shift), np.interp(contrast, nodes, scale)
+        mean_sh, mean_sc = float(np.mean(sh_f[core])) if core.any() else 0.0, float(np.mean(sc_f[core])) if core.any() else 1.0
+        shift, scale = (shift - mean_sh) / max(mean_sc, 1e-6), scale / max(mean_sc, 1e-6)
+        sh_f, sc_f = np.interp(contrast, nodes, shift), np.interp(contrast, nodes, scale)
+        adj = b + s_ * (u - sh_f) / np.maximum(sc_f, 1e-6)
+    _, _, bias, sig = _cell_tables(size, view, adj, is_collapse, min_cell, prior, collapse=False)
+    return bias, sig, shift, scale
+
+
+def hat_weights(nodes, v) -> np.ndarray:
+    """(n, len(nodes)) weights of linear interpolation on ``nodes`` (constant beyond the
+    ends), as np.interp applies them."""
+    nodes = np.asarray(nodes, float)
+    eye = np.eye(nodes.size)
+    return np.stack([np.interp(v, nodes, eye[k]) for k in range(nodes.size)], axis=-1)
+
+
+#: Ridge penalty per contrast term of the collapse logit (the same weak one as the size and
+#: view terms'): it only keeps a node without data near the others.
+CONTRAST_RIDGE = 0.05
+
+
+def additive_collapse(si, vi, is_collapse, ns: int, nv: int, wc: np.ndarray | None = None):
+    """Collapse probability per (size node, view node) cell as ``logistic(a_i + b_j)``, and
+    with contrast weights ``wc`` (frames x contrast nodes) the contrast term ``d_k`` added to
+    the logit, ``logistic(a_i + b_j + sum_k wc_k d_k)``: an additive logit model fitted by
+    maximum likelihood to every detected frame (a weak ridge penalty of 0.05 per parameter
+    keeps rows and columns without data near the others), so a sparse cell borrows from its
+    size row, its view column and its contrast node alike. Returns (table, d); d is centred
+    so that its mean over the frames is 0 (the table holds the frames' typical contrast)."""
     from scipy.optimize import minimize
 
     c = is_collapse.astype(float)
+    nc = 0 if wc is None else wc.shape[1]
     if c.size == 0:
-        return np.zeros((ns, nv))
+        return np.zeros((ns, nv)), np.zeros(nc)
 
     def nll(theta):
-        a, b = theta[:ns], np.concatenate([[0.0], theta[ns:]])
+        a, b, d = theta[:ns], np.concatenate([[0.0], theta[ns:ns + nv - 1]]), theta[ns + nv - 1:]
         z = a[si] + b[vi]
+        if nc:
+            z = z + wc @ d
         ll = c * z - np.logaddexp(0.0, z)
-        return -float(ll.sum()) + 0.05 * float(np.sum((a - a.mean()) ** 2) + np.sum(theta[ns:] ** 2))
+        return -float(ll.sum()) + 0.05 * float(np.sum((a - a.mean()) ** 2) + np.sum(theta[ns:ns + nv - 1] ** 2)) + CONTRAST_RIDGE * float(np.sum((d - d.mean()) ** 2))
 
     p0 = min(max(c.mean(), 1e-3), 1 - 1e-3)
-    theta0 = np.concatenate([np.full(ns, math.log(p0 / (1 - p0))), np.zeros(nv - 1)])
+    theta0 = np.concatenate([np.full(ns, math.log(p0 / (1 - p0))), np.zeros(nv - 1), np.zeros(nc)])
     r = minimize(nll, theta0, method="L-BFGS-B")
-    a, b = r.x[:ns], np.concatenate([[0.0], r.x[ns:]])
-    return 1.0 / (1.0 + np.exp(-(a[:, None] + b[None, :])))
+    a, b, d = r.x[:ns], np.concatenate([[0.0], r.x[ns:ns + nv - 1]]), r.x[ns + nv - 1:]
+    if nc:
+        shift = float(np.mean(wc @ d))
+        a, d = a + shift, d - shift
+    return 1.0 / (1.0 + np.exp(-(a[:, None] + b[None, :]))), d
 
 
 def _size_tables_1d(size, values, min_cell=MIN_CELL):
@@ -588,11 +677,17 @@ def fit_model(data: CalibrationData, base: AnalyticSensorModel | None = None, ga
     hs, ms = int(hit[sky].sum()), int((~hit[sky]).sum())
     if min(hs, ms) < 10:
         c_nodes, s50, w, p_max = base.det_contrast_nodes, base.det_s50_table_px, base.det_log_scale, base.p_max
+        w_table, pm_table = base.det_log_scale_table, base.det_pmax_table
         size_factor = (1.0,) * len(SIZE_NODES_PX)
         notes.append(f"detection probability not constrained ({hs} detected, {ms} missed frames above the horizon rule; need 10 of each): kept the base model's")
     else:
         cs = contrast[sky]
-        q = np.unique(np.round(np.quantile(cs, (0.05, 0.25, 0.5, 0.75, 0.95)), 3))
+        # Nodes evenly spaced between the frames' 5 % and 95 % contrast quantiles: the rendered
+        # detector's S50 changes fastest between the dark and the moderate contrasts, where
+        # quantile nodes lie far apart (calibration campaign: 740 against 759 log-likelihood
+        # units with five nodes each way; seven even nodes 716).
+        q05, q95 = (float(v) for v in np.quantile(cs, (0.05, 0.95)))
+        q = np.unique(np.round(np.linspace(q05, q95, DET_CONTRAST_NODES), 3))
         c_nodes = tuple(float(v) for v in q) if q.size >= 2 else (float(q[0]) - 0.05, float(q[0]) + 0.05)
         # The logistic, then the factor per size node (detected over predicted frames, shrunk
         # towards 1 by 10 frames' worth of prediction), then the logistic again under it.
@@ -600,20 +695,37 @@ def fit_model(data: CalibrationData, base: AnalyticSensorModel | None = None, ga
         si = _nearest(SIZE_NODES_PX, size[sky], True)
         for _ in range(2):
             fac = np.minimum(np.interp(np.log(size[sky]), np.log(SIZE_NODES_PX), g), 10.0)
-            s50, w, p_max = _fit_logistic(size[sky], cs, hit[sky], c_nodes, fac)
-            tmp = replace(base, det_contrast_nodes=c_nodes, det_s50_table_px=s50, det_log_scale=w, p_max=p_max,
+            # The width per contrast node: the rendered detector's probability rises within a
+            # factor of ~1.5 in size at moderate contrast, over a wider range for the darkest
+            # and the brightest targets (calibration campaign: 53 log-likelihood units better
+            # than one width, for 4 more parameters).
+            # and the plateau per contrast node: a bright intruder is detected only while a dark
+            # part of it shows, at any size (43 units better again, for 4 more parameters).
+            s50, w_table, pm_table = fit_detection_curve(size[sky], cs, hit[sky], c_nodes, fac, per_node_width=True, link=DET_LINK,
+                                                   per_node_pmax=True)
+            w = float(np.exp(np.mean(np.log(w_table))))
+            p_max = 1.0
+            tmp = replace(base, det_contrast_nodes=c_nodes, det_s50_table_px=s50, det_log_scale=w, det_log_scale_table=w_table, p_max=p_max,
+                          det_pmax_table=pm_table, det_link=DET_LINK,
                           size_nodes_px=tuple(SIZE_NODES_PX), det_size_factor_table=(1.0,) * len(SIZE_NODES_PX))
             p0 = detection_probability(size[sky], cs, tmp)
             g = np.asarray([(hit[sky][si == k].sum() + 10.0 * 1.0) / (p0[si == k].sum() + 10.0) for k in range(len(SIZE_NODES_PX))])
-            g = np.clip(g, 0.0, 1.0 / max(p_max, 1e-6))
+            g = np.clip(g, 0.0, 1.0 / max(float(np.max(pm_table)), 1e-6))
         size_factor = tuple(round(float(v), 4) for v in g)
 
     # Sizes: the collapse mixture and the relative core error per size x view cell.
     rx, ry = data.det_sx / data.true_sx, data.det_sy / data.true_sy
     h = hit
     col_x, col_y = rx[h] < COLLAPSE_RATIO, ry[h] < COLLAPSE_RATIO
-    pcx, bx, sgx = _cell_tables(size[h], view[h], rx[h] - 1.0, col_x)
-    pcy, by, sgy = _cell_tables(size[h], view[h], ry[h] - 1.0, col_y)
+    # The contrast terms on nodes at the detected frames' contrast quantiles (where the size
+    # errors have their data).
+    qc = np.unique(np.round(np.quantile(contrast[h], (0.05, 0.25, 0.5, 0.75, 0.95)), 3))
+    size_cn = tuple(float(v) for v in qc) if qc.size >= 2 else (float(qc[0]) - 0.05, float(qc[0]) + 0.05)
+    wc = hat_weights(size_cn, contrast[h])
+    pcx, dcx, _, _ = _cell_tables(size[h], view[h], rx[h] - 1.0, col_x, wc=wc)
+    pcy, dcy, _, _ = _cell_tables(size[h], view[h], ry[h] - 1.0, col_y, wc=wc)
+    bx, sgx, shx, scx = _contrast_core_terms(size[h], view[h], contrast[h], rx[h] - 1.0, col_x, size_cn)
+    by, sgy, shy, scy = _contrast_core_terms(size[h], view[h], contrast[h], ry[h] - 1.0, col_y, size_cn)
 
     def ratio_q(r, c, default):
         if c.sum() >= 5:
@@ -656,11 +768,17 @@ def fit_model(data: CalibrationData, base: AnalyticSensorModel | None = None, ga
     model = replace(
         base, model_file="none", contrast=None,
         det_contrast_nodes=tuple(round(v, 4) for v in c_nodes), det_s50_table_px=tuple(s50),
-        det_log_scale=_clip("det_log_scale", w), p_max=_clip("p_max", p_max), det_size_factor_table=size_factor,
+        det_link=DET_LINK if min(hs, ms) >= 10 else base.det_link,
+        det_pmax_table=tuple(max(float(v), 1e-4) for v in pm_table),
+        det_log_scale=_clip("det_log_scale", w), det_log_scale_table=tuple(round(_clip("det_log_scale", v), 4) for v in w_table), p_max=_clip("p_max", p_max), det_size_factor_table=size_factor,
         size_nodes_px=nodes, view_nodes_deg=views,
         sx_collapse_table=tbl(pcx, 0, 1), sy_collapse_table=tbl(pcy, 0, 1),
         sx_bias_table=tbl(bx, -1, 5), sy_bias_table=tbl(by, -1, 5), sx_sigma_table=tbl(sgx, 0, 5), sy_sigma_table=tbl(sgy, 0, 5),
         sx_collapse_ratio_quantiles=rqx, sy_collapse_ratio_quantiles=rqy,
+        size_contrast_nodes=tuple(round(v, 4) for v in size_cn),
+        sx_collapse_contrast_logit=tbl(dcx, -20, 20), sy_collapse_contrast_logit=tbl(dcy, -20, 20),
+        sx_core_contrast_shift=tbl(shx, -10, 10), sy_core_contrast_shift=tbl(shy, -10, 10),
+        sx_core_contrast_scale=tbl(scx, 0, 10), sy_core_contrast_scale=tbl(scy, 0, 10),
         cx_bias_table_px=tbl(cbx, -50, 50), cy_bias_table_px=tbl(cby, -50, 50),
         cx_sigma_table_px=tbl(csx, 0, 50), cy_sigma_table_px=tbl(csy, 0, 50),
         collapse_shift=_clip("collapse_shift", shift), horizon_margin_px=_clip("horizon_margin_px", margin),
@@ -677,12 +795,12 @@ def fit_model(data: CalibrationData, base: AnalyticSensorModel | None = None, ga
         i, j, dt = _pairs(data, sky, dt0)
         taus["det"] = _fit_tau_binary(hit[i], hit[j], p_det[i], p_det[j], dt, dt0)
         for ax, r, col in (("sx", rx, None), ("sy", ry, None)):
-            pc = model.view_table(f"{ax}_collapse_table", size, view)
+            pc = model.collapse_probability(ax, size, view, contrast)
             c = h & (r < COLLAPSE_RATIO)
             i, j, dt = _pairs(data, h, dt0)
             taus[f"{ax}_collapse"] = _fit_tau_binary(c[i], c[j], pc[i], pc[j], dt, dt0)
             ok = h & (r >= COLLAPSE_RATIO)
-            z = _channel_scores(model, ax, r - 1.0, size, view, ok)
+            z = _channel_scores(model, ax, r - 1.0, size, view, ok, contrast)
             i, j, dt = _pairs(data, ok, dt0)
             taus[ax] = _fit_tau_gauss(z[i], z[j], dt, dt0)
         for ax, e, ok in (("cx", ex, core), ("cy", ey, h)):
@@ -811,6 +929,16 @@ def residual_table(model: AnalyticSensorModel, data: CalibrationData, hit, sky, 
     p = detection_probability(size, contrast, model)
     rx, ry = data.det_sx / data.true_sx, data.det_sy / data.true_sy
     h = hit
+    # The model's uncollapsed errors drawn for the same frames (10 each, a fixed seed): its
+    # bias and spread of a bin are the same robust statistics of these, so that a bin that
+    # pools frames of different biases (sizes, contrasts) is compared like for like.
+    draw_rng = np.random.default_rng(12345)
+    n_draw = 10
+
+    def model_core(ax, sz, vw, ct):
+        mb, ms = model.core_error(ax, sz, vw, ct)
+        return _robust((mb[:, None] + ms[:, None] * draw_rng.standard_normal((mb.size, n_draw))).ravel())
+
     by_size = []
     for lo, hi in zip(SIZE_BINS_PX[:-1], SIZE_BINS_PX[1:]):
         m = sky & (size >= lo) & (size < hi)
@@ -823,14 +951,31 @@ def residual_table(model: AnalyticSensorModel, data: CalibrationData, hit, sky, 
             if mh.sum():
                 c = r[mh] < COLLAPSE_RATIO
                 row[f"{ax}_collapse_rendered"] = float(c.mean())
-                row[f"{ax}_collapse_model"] = float(model.view_table(f"{ax}_collapse_table", size[mh], view[mh]).mean())
+                row[f"{ax}_collapse_model"] = float(model.collapse_probability(ax, size[mh], view[mh], contrast[mh]).mean())
                 core = r[mh][~c] - 1.0
                 if core.size >= 3:
                     b, s = _robust(core)
                     row[f"{ax}_bias_rendered"], row[f"{ax}_sd_rendered"] = b, s
-                    row[f"{ax}_bias_model"] = float(model.view_table(f"{ax}_bias_table", size[mh][~c], view[mh][~c]).mean())
-                    row[f"{ax}_sd_model"] = float(model.view_table(f"{ax}_sigma_table", size[mh][~c], view[mh][~c]).mean())
+                    row[f"{ax}_bias_model"], row[f"{ax}_sd_model"] = model_core(ax, size[mh][~c], view[mh][~c], contrast[mh][~c])
         by_size.append(row)
+    # The size errors per contrast bin (detected frames at their quintiles).
+    by_contrast_sizes = []
+    cqh = np.quantile(contrast[h], np.linspace(0, 1, 6)) if h.sum() >= 10 else []
+    for lo, hi in zip(cqh[:-1], cqh[1:]):
+        mh = h & (contrast >= lo) & (contrast <= hi)
+        if not mh.any():
+            continue
+        row = {"contrast_lo": float(lo), "contrast_hi": float(hi), "n_detected": int(mh.sum())}
+        for ax, r in (("sx", rx), ("sy", ry)):
+            c = r[mh] < COLLAPSE_RATIO
+            row[f"{ax}_collapse_rendered"] = float(c.mean())
+            row[f"{ax}_collapse_model"] = float(model.collapse_probability(ax, size[mh], view[mh], contrast[mh]).mean())
+            core = r[mh][~c] - 1.0
+            if core.size >= 3:
+                b, s = _robust(core)
+                mb, ms = model_core(ax, size[mh][~c], view[mh][~c], contrast[mh][~c])
+                row.update({f"{ax}_bias_rendered": b, f"{ax}_sd_rendered": s, f"{ax}_bias_model": mb, f"{ax}_sd_model": ms})
+        by_contrast_sizes.append(row)
     by_contrast = []
     cq = np.quantile(contrast[sky], np.linspace(0, 1, 6)) if sky.any() else []
     for lo, hi in zip(cq[:-1], cq[1:]):
@@ -844,16 +989,16 @@ def residual_table(model: AnalyticSensorModel, data: CalibrationData, hit, sky, 
         if m.sum():
             by_view.append({"view_lo_deg": lo, "view_hi_deg": hi, "n_detected": int(m.sum()),
                             "sx_collapse_rendered": float((rx[m] < COLLAPSE_RATIO).mean()),
-                            "sx_collapse_model": float(model.view_table("sx_collapse_table", size[m], view[m]).mean()),
+                            "sx_collapse_model": float(model.collapse_probability("sx", size[m], view[m], contrast[m]).mean()),
                             "sy_collapse_rendered": float((ry[m] < COLLAPSE_RATIO).mean()),
-                            "sy_collapse_model": float(model.view_table("sy_collapse_table", size[m], view[m]).mean())})
+                            "sy_collapse_model": float(model.collapse_probability("sy", size[m], view[m], contrast[m]).mean())})
     corr = []
     if math.isfinite(dt0):
         chans = [("det", "binary", sky, h, p)]
         for ax, r in (("sx", rx), ("sy", ry)):
-            chans.append((f"{ax}_collapse", "binary", h, r < COLLAPSE_RATIO, model.view_table(f"{ax}_collapse_table", size, view)))
+            chans.append((f"{ax}_collapse", "binary", h, r < COLLAPSE_RATIO, model.collapse_probability(ax, size, view, contrast)))
             ok = h & (r >= COLLAPSE_RATIO)
-            chans.append((ax, "gauss", ok, _channel_scores(model, ax, r - 1.0, size, view, ok), None))
+            chans.append((ax, "gauss", ok, _channel_scores(model, ax, r - 1.0, size, view, ok, contrast), None))
         for ax, e in (("cx", data.det_x - data.true_x), ("cy", data.det_y - data.true_y)):
             ok = h & (rx >= COLLAPSE_RATIO) if ax == "cx" else h
             chans.append((ax, "gauss", ok, _channel_scores(model, ax, e, size, view, ok), None))
@@ -879,7 +1024,8 @@ def residual_table(model: AnalyticSensorModel, data: CalibrationData, hit, sky, 
     overall = {"n_frames": int(sky.sum()), "n_detected": int(hs.sum()), "brier": float(np.mean((pc - hs) ** 2)),
                "log_loss": float(-np.mean(hs * np.log(pc) + (~hs) * np.log1p(-pc))),
                "sx_collapse_rendered": float((rx[h] < COLLAPSE_RATIO).mean()), "sy_collapse_rendered": float((ry[h] < COLLAPSE_RATIO).mean())}
-    return {"by_size": by_size, "by_contrast": by_contrast, "by_view": by_view, "correlation": corr, "overall": overall}
+    return {"by_size": by_size, "by_contrast": by_contrast, "by_contrast_sizes": by_contrast_sizes, "by_view": by_view, "correlation": corr,
+            "overall": overall}
 
 
 def format_residuals(result: CalibrationResult) -> str:
@@ -892,7 +1038,8 @@ def format_residuals(result: CalibrationResult) -> str:
     def pair(row, a, fmt="{:.2f}"):
         return f"{f(row.get(a + '_rendered'), fmt)}/{f(row.get(a + '_model'), fmt)}"
 
-    lines = ["per size bin (true larger side; cells rendered/model; sizes: relative error of the uncollapsed frames)",
+    lines = ["per size bin (true larger side; cells rendered/model; sizes: median and 1.4826 MAD of the relative error of the uncollapsed "
+             "frames, the model's from 10 draws per frame)",
              f"{'size (px)':>12} {'frames':>6} {'det.':>5} {'rate':>11} {'Sx collapse':>11} {'Sy collapse':>11} "
              f"{'Sx bias':>13} {'Sx sd':>11} {'Sy bias':>13} {'Sy sd':>11}"]
     for r in R["by_size"]:
@@ -904,6 +1051,12 @@ def format_residuals(result: CalibrationResult) -> str:
         lines.append("detection rate per contrast bin (clear-sky Weber contrast; rendered/model)")
         lines.append("  " + "   ".join(f"[{r['contrast_lo']:+.2f}, {r['contrast_hi']:+.2f}] n={r['n_frames']}: "
                                        f"{r['rate_rendered']:.2f}/{r['rate_model']:.2f}" for r in R["by_contrast"]))
+    if R.get("by_contrast_sizes"):
+        lines.append("size errors per contrast bin (detected frames; rendered/model)")
+        for r in R["by_contrast_sizes"]:
+            lines.append(f"  [{r['contrast_lo']:+.2f}, {r['contrast_hi']:+.2f}] n={r['n_detected']:<4d} collapse Sx {pair(r, 'sx_collapse')} "
+                         f"Sy {pair(r, 'sy_collapse')}   Sx bias {pair(r, 'sx_bias', '{:+.2f}')} sd {pair(r, 'sx_sd')}   "
+                         f"Sy bias {pair(r, 'sy_bias', '{:+.2f}')} sd {pair(r, 'sy_sd')}")
     if R["by_view"]:
         lines.append("collapse fraction per view-elevation bin (detected frames; rendered/model)")
         lines.append("  " + "   ".join(f"{r['view_lo_deg']}-{r['view_hi_deg']} deg n={r['n_detected']}: Sx {r['sx_collapse_rendered']:.2f}/"
@@ -939,6 +1092,8 @@ def model_toml(result: CalibrationResult, sources: Sequence[str]) -> str:
         v = getattr(m, fld.name)
         if isinstance(v, bool):
             lines.append(f"{fld.name} = {'true' if v else 'false'}")
+        elif isinstance(v, str):
+            lines.append(f'{fld.name} = "{v}"')
         elif isinstance(v, tuple):
             lines.append(f"{fld.name} = [{', '.join(repr(round(float(x), 4)) for x in v)}]")
         else:
@@ -989,8 +1144,14 @@ def run_calibrate(args: argparse.Namespace) -> int:
         return 0
     m = result.model
     print(f"fitted on {data.n} frames from {len(data.sources)} input(s)")
-    print("detection   p = {:.3f} / (1 + exp(-(ln S - ln S50(c)) / {:.3f})); S50 at contrast: {}".format(
-        m.p_max, m.det_log_scale, ", ".join(f"{c:+.2f}: {s:.1f} px" for c, s in zip(m.det_contrast_nodes, m.det_s50_table_px))))
+    if m.det_log_scale_table:
+        pm = m.det_pmax_table or (m.p_max,) * len(m.det_contrast_nodes)
+        print("detection   p = p_max(c) {}((ln S - ln S50(c)) / w(c)); S50, w, p_max at contrast: {}".format(
+            "Phi" if m.det_link == "probit" else "logistic",
+            ", ".join(f"{c:+.2f}: {s:.1f} px, {w:.3f}, {p:.3f}" for c, s, w, p in zip(m.det_contrast_nodes, m.det_s50_table_px, m.det_log_scale_table, pm))))
+    else:
+        print("detection   p = {:.3f} / (1 + exp(-(ln S - ln S50(c)) / {:.3f})); S50 at contrast: {}".format(
+            m.p_max, m.det_log_scale, ", ".join(f"{c:+.2f}: {s:.1f} px" for c, s in zip(m.det_contrast_nodes, m.det_s50_table_px))))
     print(f"collapsed   ratio quantiles (p {', '.join(f'{p:g}' for p in RATIO_PROBS)}): Sx {m.sx_collapse_ratio_quantiles}, Sy {m.sy_collapse_ratio_quantiles}; "
           f"centroid shift {m.collapse_shift:.2f} x lost half width")
     print("AR(1)       fast tau + slow fraction x slow tau: " + ", ".join(

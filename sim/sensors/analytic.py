@@ -8,8 +8,11 @@ Behind the same contract as the rendered sensor (per camera, a tuple of
    side ``S``;
 2. the covariates: the intruder's clear-sky Weber contrast ``c`` and the view elevation onto
    its wing plane (sim/sensors/appearance.py, computed once per frame by the perception stage);
-3. **detection**: ``p = min(1, g(S) p_max / (1 + exp(-(ln S - ln S50(c)) / det_log_scale)))``,
-   ``S50(c)`` interpolated (in ln) in a table over contrast nodes, ``g`` a factor per size node
+3. **detection**: ``p = min(1, g(S) p_max(c) F((ln S - ln S50(c)) / w(c)))``, ``F`` the logistic
+   or (``det_link = "probit"``) the normal distribution function,
+   ``S50(c)`` interpolated (in ln) in a table over contrast nodes, the width ``w(c)`` in a
+   table over the same nodes (or one ``det_log_scale``), the plateau ``p_max(c)`` likewise (or
+   one ``p_max``), ``g`` a factor per size node
    (large targets are lost again); the frame is detected when a latent
    AR(1) standard normal lies below ``Phi^-1(p)`` (so misses come in runs, as the rendered
    detector's do near its threshold);
@@ -55,7 +58,7 @@ from sim.core.config import ConfigError, build, spec
 from .base import SensorFrame
 
 __all__ = ["AnalyticSensorModel", "AnalyticSensor", "detection_probability", "COLLAPSE_RATIO", "RATIO_PROBS", "CHANNELS", "DRAWS",
-           "SHIPPED_MODEL_FILES", "IDEAL_MODEL_FILE", "norm_cdf", "interp_table"]
+           "SHIPPED_MODEL_FILES", "IDEAL_MODEL_FILE", "norm_cdf", "interp_table", "CONTRAST_TERMS"]
 
 #: A measured side under this fraction of the true side is a collapse (issue 15's measure).
 COLLAPSE_RATIO = 0.6
@@ -74,6 +77,10 @@ CHANNELS = ("det", "sx_collapse", "sy_collapse", "sx", "sy", "cx", "cy")
 #: collapsed ratio's latent evolves like its collapse state.
 DRAWS = ("det", "sx_collapse", "sy_collapse", "sx_ratio", "sy_ratio", "sx", "sy", "cx", "cy")
 DRAW_CHANNEL = {"sx_ratio": "sx_collapse", "sy_ratio": "sy_collapse", **{c: c for c in CHANNELS}}
+
+#: The size errors' contrast terms (one value per ``size_contrast_nodes``).
+CONTRAST_TERMS = ("sx_collapse_contrast_logit", "sy_collapse_contrast_logit", "sx_core_contrast_shift", "sy_core_contrast_shift",
+                  "sx_core_contrast_scale", "sy_core_contrast_scale")
 
 _SQRT2 = math.sqrt(2.0)
 
@@ -102,7 +109,10 @@ class AnalyticSensorModel:
     det_contrast_nodes: tuple[float, ...] = spec((-0.3, 0.0), ge=-1.0, le=10.0, doc="Weber contrasts at which det_s50_table_px holds (increasing)")
     det_s50_table_px: tuple[float, ...] = spec((8.0, 8.0), gt=0.0, le=5000.0, doc="larger true side (px) with 50 % detection probability at each contrast node")
     det_log_scale: float = spec(0.2, gt=0.0, le=5.0, doc="logistic width of the detection probability in ln(size)")
+    det_link: str = spec("logistic", choices=("logistic", "probit"), doc="the detection curve against (ln S - ln S50(c)) / w(c): the logistic function or the normal distribution function (thinner tails: the rendered detector sees no faint target far below its S50)")
+    det_log_scale_table: tuple[float, ...] = spec((), gt=0.0, le=5.0, doc="the logistic width per contrast node (det_contrast_nodes; linear between, constant beyond); empty: det_log_scale at every contrast")
     p_max: float = spec(1.0, gt=0.0, le=1.0)
+    det_pmax_table: tuple[float, ...] = spec((), gt=0.0, le=1.0, doc="the detection probability's plateau per contrast node (det_contrast_nodes; linear between, constant beyond): a bright intruder is seen only while a dark enough part of it shows, at any size; empty: p_max at every contrast")
     det_size_factor_table: tuple[float, ...] = spec((1.0, 1.0), ge=0.0, le=10.0, doc="factor on the detection probability per size node (the rendered detector loses large, resolved targets: their parts split or their ring's variance rejects them); capped at 1 overall")
     det_tau_s: float = spec(0.0, ge=0.0, le=100.0, doc="AR(1) time constant of the fast component of the detection latent (0: white)")
     contrast: float | None = spec(None, ge=-1.0, le=10.0, doc="the intruder's Weber contrast; unset: computed from the scene each frame")
@@ -117,6 +127,14 @@ class AnalyticSensorModel:
     sy_sigma_table: tuple[float, ...] = spec((0.0, 0.0), ge=0.0, le=5.0)
     sx_collapse_ratio_quantiles: tuple[float, ...] = spec((0.4, 0.45, 0.5, 0.55, 0.58), ge=0.0, le=1.0, doc="measured / true S_x of a collapsed frame at probabilities 0.05, 0.25, 0.5, 0.75, 0.95")
     sy_collapse_ratio_quantiles: tuple[float, ...] = spec((0.4, 0.45, 0.5, 0.55, 0.58), ge=0.0, le=1.0)
+    # The size errors against the contrast (a faint intruder loses its thin parts first).
+    size_contrast_nodes: tuple[float, ...] = spec((0.0,), ge=-1.0, le=10.0, doc="Weber contrasts at which the size errors' contrast terms hold (increasing; linear between, constant beyond)")
+    sx_collapse_contrast_logit: tuple[float, ...] = spec((0.0,), ge=-20.0, le=20.0, doc="added to the logit of the S_x collapse probability, per size contrast node")
+    sy_collapse_contrast_logit: tuple[float, ...] = spec((0.0,), ge=-20.0, le=20.0)
+    sx_core_contrast_shift: tuple[float, ...] = spec((0.0,), ge=-10.0, le=10.0, doc="shift of the uncollapsed S_x error in units of its spread, per size contrast node: measured = true (1 + b + s (shift + scale z))")
+    sy_core_contrast_shift: tuple[float, ...] = spec((0.0,), ge=-10.0, le=10.0)
+    sx_core_contrast_scale: tuple[float, ...] = spec((1.0,), ge=0.0, le=10.0, doc="factor on the uncollapsed S_x error's spread, per size contrast node")
+    sy_core_contrast_scale: tuple[float, ...] = spec((1.0,), ge=0.0, le=10.0)
     # Centroid.
     cx_bias_table_px: tuple[float, ...] = spec((0.0, 0.0), ge=-50.0, le=50.0, doc="centroid bias in x per size node (detected minus true, px)")
     cy_bias_table_px: tuple[float, ...] = spec((0.0, 0.0), ge=-50.0, le=50.0)
@@ -166,8 +184,15 @@ class AnalyticSensorModel:
             if any(b <= a for a, b in zip(v, v[1:])):
                 raise ValueError(f"{name}: must be strictly increasing")
 
-        for name in ("det_contrast_nodes", "size_nodes_px", "view_nodes_deg"):
+        for name in ("det_contrast_nodes", "size_nodes_px", "view_nodes_deg", "size_contrast_nodes"):
             increasing(name)
+        for name in CONTRAST_TERMS:
+            if len(getattr(self, name)) != len(self.size_contrast_nodes):
+                raise ValueError(f"{name}: expected {len(self.size_contrast_nodes)} values, one per size contrast node, got {len(getattr(self, name))}")
+        if self.det_log_scale_table and len(self.det_log_scale_table) != len(self.det_contrast_nodes):
+            raise ValueError(f"det_log_scale_table: expected {len(self.det_contrast_nodes)} values, one per contrast node, or none, got {len(self.det_log_scale_table)}")
+        if self.det_pmax_table and len(self.det_pmax_table) != len(self.det_contrast_nodes):
+            raise ValueError(f"det_pmax_table: expected {len(self.det_contrast_nodes)} values, one per contrast node, or none, got {len(self.det_pmax_table)}")
         if len(self.det_s50_table_px) != len(self.det_contrast_nodes):
             raise ValueError(f"det_s50_table_px: expected {len(self.det_contrast_nodes)} values, one per contrast node, got {len(self.det_s50_table_px)}")
         n2 = len(self.size_nodes_px) * len(self.view_nodes_deg)
@@ -218,9 +243,42 @@ class AnalyticSensorModel:
         """S50 at a contrast (interpolated in ln S50, constant beyond the end nodes)."""
         return np.exp(np.interp(contrast, self.det_contrast_nodes, np.log(self.det_s50_table_px)))
 
+    def log_scale(self, contrast):
+        """The logistic width in ln size at a contrast (det_log_scale_table interpolated, or
+        det_log_scale)."""
+        if not self.det_log_scale_table:
+            return self.det_log_scale
+        return np.interp(contrast, self.det_contrast_nodes, self.det_log_scale_table)
+
+    def plateau(self, contrast):
+        """The detection probability's plateau at a contrast (det_pmax_table interpolated, or
+        p_max)."""
+        if not self.det_pmax_table:
+            return self.p_max
+        return np.interp(contrast, self.det_contrast_nodes, self.det_pmax_table)
+
     def view_table(self, name: str, size_px, view_deg):
         """A size x view table (``name``) interpolated at sizes and absolute view elevations."""
         return interp_table(self.size_nodes_px, self.view_nodes_deg, getattr(self, name), size_px, view_deg)
+
+    def contrast_term(self, name: str, contrast):
+        """A size-error contrast term (``name``, one of CONTRAST_TERMS) at contrasts."""
+        return np.interp(contrast, self.size_contrast_nodes, getattr(self, name))
+
+    def collapse_probability(self, axis: str, size_px, view_deg, contrast):
+        """Probability that the side ``axis`` ("sx", "sy") collapses: the size x view table's,
+        its logit shifted by the contrast term."""
+        p = np.clip(np.asarray(self.view_table(f"{axis}_collapse_table", size_px, view_deg), float), 1e-9, 1 - 1e-9)
+        d = self.contrast_term(f"{axis}_collapse_contrast_logit", contrast)
+        return 1.0 / (1.0 + (1.0 - p) / p * np.exp(-d))
+
+    def core_error(self, axis: str, size_px, view_deg, contrast):
+        """(bias, spread) of the uncollapsed relative error of ``axis`` at sizes, views and
+        contrasts: ``b + s shift(c)`` and ``s scale(c)``."""
+        b = np.asarray(self.view_table(f"{axis}_bias_table", size_px, view_deg), float)
+        sg = np.asarray(self.view_table(f"{axis}_sigma_table", size_px, view_deg), float)
+        return (b + sg * self.contrast_term(f"{axis}_core_contrast_shift", contrast),
+                sg * self.contrast_term(f"{axis}_core_contrast_scale", contrast))
 
     def size_table(self, name: str, size_px):
         """A per-size table (``name``) interpolated in ln size."""
@@ -309,8 +367,14 @@ def interp_table(size_nodes, view_nodes, table, size_px, view_deg):
 
 def detection_probability(size_px, contrast, model: AnalyticSensorModel):
     """Probability that the intruder (larger true side ``size_px``, Weber ``contrast``) is detected."""
-    z = (np.log(np.maximum(np.asarray(size_px, float), 1e-9)) - np.log(model.s50_px(contrast))) / model.det_log_scale
-    return np.minimum(model.p_max / (1.0 + np.exp(-z)) * model.size_table("det_size_factor_table", size_px), 1.0)
+    z = (np.log(np.maximum(np.asarray(size_px, float), 1e-9)) - np.log(model.s50_px(contrast))) / model.log_scale(contrast)
+    if model.det_link == "probit":
+        from scipy.special import ndtr
+
+        curve = ndtr(z)
+    else:
+        curve = 1.0 / (1.0 + np.exp(-z))
+    return np.minimum(model.plateau(contrast) * curve * model.size_table("det_size_factor_table", size_px), 1.0)
 
 
 class _Scalar:
@@ -327,6 +391,14 @@ class _Scalar:
                    for name in ("sx_collapse_table", "sy_collapse_table", "sx_bias_table", "sy_bias_table", "sx_sigma_table", "sy_sigma_table")}
         self.t1 = {name: list(getattr(m, name)) for name in ("det_size_factor_table", "cx_bias_table_px", "cy_bias_table_px", "cx_sigma_table_px", "cy_sigma_table_px")}
         self.rq = {"sx": list(m.sx_collapse_ratio_quantiles), "sy": list(m.sy_collapse_ratio_quantiles)}
+        self.wn = list(m.det_log_scale_table)
+        self.pn = list(m.det_pmax_table)
+        self.probit = m.det_link == "probit"
+        self.scn = list(m.size_contrast_nodes)
+        self.tc = {name: list(getattr(m, name)) for name in CONTRAST_TERMS}
+        # No contrast terms (a model fitted before them): skip them per frame.
+        self.has_contrast_terms = any(v != 0.0 for n in CONTRAST_TERMS if not n.endswith("scale") for v in self.tc[n]) or any(
+            v != 1.0 for n in CONTRAST_TERMS if n.endswith("scale") for v in self.tc[n])
 
     @staticmethod
     def _w(nodes, x):
@@ -357,6 +429,30 @@ class _Scalar:
         i, a = ws[0]
         t = self.t1[name]
         return t[i] if len(t) == 1 else t[i] * (1 - a) + t[i + 1] * a
+
+    def contrast(self, name, wc):
+        i, a = wc
+        t = self.tc[name]
+        return t[i] if len(t) == 1 else t[i] * (1 - a) + t[i + 1] * a
+
+    @staticmethod
+    def shifted(p: float, d: float) -> float:
+        """A probability with its logit shifted by ``d``."""
+        if d == 0.0 or p <= 0.0 or p >= 1.0:
+            return p
+        return 1.0 / (1.0 + (1.0 - p) / p * math.exp(-d))
+
+    def plateau(self, c: float) -> float:
+        if not self.pn:
+            return self.m.p_max
+        i, a = self._w(self.cn, c)
+        return self.pn[i] if len(self.pn) == 1 else self.pn[i] * (1 - a) + self.pn[i + 1] * a
+
+    def log_scale(self, c: float) -> float:
+        if not self.wn:
+            return self.m.det_log_scale
+        i, a = self._w(self.cn, c)
+        return self.wn[i] if len(self.wn) == 1 else self.wn[i] * (1 - a) + self.wn[i + 1] * a
 
     def s50(self, c: float) -> float:
         i, a = self._w(self.cn, c)
@@ -516,15 +612,23 @@ class AnalyticSensor:
                 tsx, tsy = float(box.sx_px), float(box.sy_px)
                 size = max(tsx, tsy)
                 ws = s.weights(size, vw)
-                p = m.p_max / (1.0 + math.exp(-(math.log(max(size, 1e-9)) - math.log(s.s50(c))) / m.det_log_scale))
+                zd = (math.log(max(size, 1e-9)) - math.log(s.s50(c))) / s.log_scale(c)
+                p = s.plateau(c) * (norm_cdf(zd) if s.probit else 1.0 / (1.0 + math.exp(-zd)))
                 if norm_cdf(z[0]) < min(p * s.one("det_size_factor_table", ws), 1.0):
-                    if norm_cdf(z[1]) < s.two("sx_collapse_table", ws):
+                    pcx, pcy = s.two("sx_collapse_table", ws), s.two("sy_collapse_table", ws)
+                    if s.has_contrast_terms:
+                        wc = s._w(s.scn, c)
+                        pcx = s.shifted(pcx, s.contrast("sx_collapse_contrast_logit", wc))
+                        pcy = s.shifted(pcy, s.contrast("sy_collapse_contrast_logit", wc))
+                        zx = s.contrast("sx_core_contrast_shift", wc) + s.contrast("sx_core_contrast_scale", wc) * zx
+                        zy = s.contrast("sy_core_contrast_shift", wc) + s.contrast("sy_core_contrast_scale", wc) * zy
+                    if norm_cdf(z[1]) < pcx:
                         sx = tsx * s.ratio("sx", norm_cdf(z[3]))
                         collapsed_x = True
                     else:
                         sx = tsx * (1.0 + s.two("sx_bias_table", ws) + s.two("sx_sigma_table", ws) * zx)
                         collapsed_x = False
-                    if norm_cdf(z[2]) < s.two("sy_collapse_table", ws):
+                    if norm_cdf(z[2]) < pcy:
                         sy = tsy * s.ratio("sy", norm_cdf(z[4]))
                     else:
                         sy = tsy * (1.0 + s.two("sy_bias_table", ws) + s.two("sy_sigma_table", ws) * zy)
