@@ -190,6 +190,10 @@ def test_collapse_logit_and_detection_curve_recover_their_contrast_terms():
     assert fpm == pytest.approx(tuple(pm), abs=0.07)
 
 
+# A whole fit_model on a synthetic log: ~8 s before the detection curve had a width and a
+# plateau per contrast node (21 parameters by numerical gradients), ~18 s since under load:
+# slow, so the fast suite stays near a minute (CI runs it).
+@pytest.mark.slow
 def test_independent_frames_fit_a_zero_time_constant(tmp_path):
     """Frames drawn independently (tau 0) must not come out correlated."""
     model = replace(TRUE_MODEL, det_tau_s=0.0, sx_tau_s=0.0, sx_collapse_tau_s=0.0, sx_collapse_slow_frac=0.0)
