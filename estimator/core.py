@@ -112,13 +112,15 @@ class EstimatorConfig:
     ``crossing_size_tolerance``
         Relative tolerance of ``1/S̄`` about the window's line of ``1/S̄`` against time (the law
         L1 holds for each size): a frame is consistent when ``|w / line - 1| <=`` it. The line
-        is the one through two frames that most frames are consistent with and that no frame
-        lies below by more than the tolerance (a frame's size may fall short of the true one,
-        a lost wing, but not exceed it); frames above it are collapsed and left out.
+        is the one through two frames that most frames are consistent with, that no frame lies
+        below by more than the tolerance (a frame's size may fall short of the true one, a
+        lost wing, but not exceed it) and on which the size does not shrink (the range does
+        not grow while the intruder closes); frames above it are collapsed and left out.
     ``crossing_min_frames``
         Fewest consistent frames for a line fit of L3x (>= 3); with fewer, the rule tests the
-        L3 line (``ȳ / S̄y'``) over the frames consistent in the vertical size, and with fewer
-        of those too the window reads as parallel (no usable size, no evidence of a crossing).
+        L3 line (``ȳ / S̄y'``) over the frames consistent in the vertical size (when
+        ``crossing_size_fallback``), and with fewer of those too, or without the fallback, the
+        window reads as parallel (no usable size, no evidence of a crossing).
     ``l3_sigma_floor``
         Lower bound of the L3x residual standard deviation used in ``se(a3x)`` (L3x is
         ``Y / (2 R)``, dimensionless). Keeps the t statistic finite on noise-free input,
@@ -133,6 +135,7 @@ class EstimatorConfig:
     crossing_horizon_min_s: float = field(default=2.0, metadata={"gt": 0, "doc": "floor of the time to the horizontal CPA in the relative horizon (s)"})
     crossing_size_tolerance: float = field(default=0.15, metadata={"gt": 0, "lt": 1, "doc": "relative tolerance of 1/S about its line for a frame to count as not collapsed"})
     crossing_min_frames: int = field(default=4, metadata={"ge": 3, "doc": "fewest consistent frames the vertical rule fits a line over"})
+    crossing_size_fallback: bool = field(default=True, metadata={"doc": "with too few consistent S_x frames, test L3 over the consistent S_y' frames (else: parallel)"})
     l3_sigma_floor: float = field(default=1e-9, metadata={"ge": 0, "doc": "floor of the L3 residual std in se(a3)"})
 
     def validate(self) -> None:
@@ -158,6 +161,8 @@ class EstimatorConfig:
                 raise ValueError(f"{name}: must be a finite number, got {v!r}")
             if (strict and not v > lo) or (not strict and not v >= lo):
                 raise ValueError(f"{name}: must be {'>' if strict else '>='} {lo}, got {v}")
+        if not isinstance(self.crossing_size_fallback, (bool, np.bool_)):
+            raise ValueError(f"crossing_size_fallback: must be true or false, got {self.crossing_size_fallback!r}")
         if not self.crossing_size_tolerance < 1.0:
             raise ValueError(f"crossing_size_tolerance: must be < 1, got {self.crossing_size_tolerance}")
 
@@ -451,9 +456,11 @@ def _consistent_frames(tau, w, tol: float):
 
     When every frame lies within ``|w / line - 1| <= tol`` of the window's least-squares line
     of w, all are consistent (the usual case: no collapse). Otherwise the candidate lines are
-    those through two of the window's frames; a line is admissible when it is positive and no
-    frame lies below it by more than ``tol`` (``w / line >= 1 - tol``: an image can lose part
-    of the aircraft, a collapse, which raises w, but not show more than the aircraft). The
+    those through two of the window's frames; a line is admissible when it is positive, does
+    not rise (w = 1/S does not grow: the image of a closing intruder does not shrink; a line
+    running from the whole aircraft's frames down a collapse's would) and no frame lies below
+    it by more than ``tol`` (``w / line >= 1 - tol``: an image can lose part of the aircraft,
+    a collapse, which raises w, but not show more than the aircraft). The
     chosen line has the most frames within ``tol``, ties going to the lower line (the larger
     sizes); those frames are the consistent ones. Without an admissible line the count is 0."""
     n, m = w.shape
@@ -476,7 +483,7 @@ def _consistent_frames(tau, w, tol: float):
         line = wi[:, :, None] + slope[:, :, None] * (tb[:, None, :] - ti[:, :, None])  # (b, pairs, m)
         r = wb[:, None, :] / line
         inside = np.abs(r - 1.0) <= tol
-        admissible = np.all((line > 0.0) & (r >= 1.0 - tol), axis=2)
+        admissible = np.all((line > 0.0) & (r >= 1.0 - tol), axis=2) & (slope <= 0.0)
         cnt = np.where(admissible, inside.sum(axis=2), -1)
         lmean = line.mean(axis=2)
         # Most frames first, then the lowest line: the mean is > 0 on admissible lines, and
@@ -592,6 +599,7 @@ def _vertical_test(tau, m: ModifiedImageParameters, l3x, l3, full_l3x, cfg: Esti
         if iy.size:
             a[iy] = c[iy] = t[iy] = np.nan
             crit[iy] = math.inf
+        if iy.size and cfg.crossing_size_fallback:
             mask_y, cnt_y = _consistent_frames(tau[iy], 1.0 / m.sy_bar_px[iy], tol)
             ok = cnt_y >= k_min
             if ok.any():

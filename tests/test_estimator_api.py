@@ -47,6 +47,7 @@ def test_config_validate_names_the_field():
         ({"crossing_size_tolerance": math.nan}, "crossing_size_tolerance"),
         ({"crossing_min_frames": 2}, "crossing_min_frames"),
         ({"crossing_min_frames": 3.5}, "crossing_min_frames"),
+        ({"crossing_size_fallback": 1}, "crossing_size_fallback"),
         ({"l3_sigma_floor": math.nan}, "l3_sigma_floor"),
     ):
         with pytest.raises(ValueError, match=rf"^{name}: "):

@@ -227,6 +227,19 @@ def test_collapsed_frames_are_left_out_of_the_slope_test():
     assert estimate(t, x, y, sx, sy, CAM_RAD, F_PX, cfg).crossing
 
 
+def test_a_collapse_setting_in_gradually_is_not_read_as_a_shrinking_image():
+    """Level 15 m above, the wing lost progressively over the window (S_x at 91, 94, 81, 43,
+    36, 30, 27 % of the disc, a flown analytic window of the agreement set): a line from the
+    second frame down to the last would take five frames as consistent (an image shrinking
+    2.4-fold in 0.7 s) and read the ratio's climb as a crossing (t = 9.6); the rule admits no
+    line on which the size shrinks while the intruder closes."""
+    t, x, y, sx, sy = _oracle_window(0.0, 15.0)
+    y = y + np.random.default_rng(1).normal(0.0, 0.3, 7)
+    sx_c = sx * np.array([0.91, 0.94, 0.81, 0.43, 0.36, 0.30, 0.27])
+    e = estimate(t, x, y, sx_c, sy, CAM_RAD, F_PX)
+    assert not e.crossing
+
+
 def test_without_enough_consistent_horizontal_sizes_the_vertical_size_decides():
     t, x, y, sx, sy = _oracle_window(3.0, 0.0)
     y = y + np.random.default_rng(3).normal(0.0, 0.5, 7)  # residuals well above rounding
@@ -234,6 +247,9 @@ def test_without_enough_consistent_horizontal_sizes_the_vertical_size_decides():
     sx_c = sx * np.array([1.0, 0.5, 1.0, 0.3, 0.45, 0.5, 1.0])  # four frames lost
     e = estimate(t, x, y, sx_c, sy, CAM_RAD, F_PX, cfg)
     assert e.crossing
+    # Without the fallback the window has no usable size: parallel.
+    e_off = estimate(t, x, y, sx_c, sy, CAM_RAD, F_PX, EstimatorConfig(crossing_size_fallback=False))
+    assert not e_off.crossing and math.isnan(e_off.a3_t_stat)
     # The tested line is L3 over all seven frames (S_y' is intact): its t statistic.
     tau = t - t[-1]
     l3_t = abs(e.fit.a3) / (max(e.fit.sigma3, cfg.l3_sigma_floor) / math.sqrt(((tau - tau.mean()) ** 2).sum()))
