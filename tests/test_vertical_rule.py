@@ -182,7 +182,7 @@ def test_climb_reads_as_crossing_too():
 def test_level_tracks_with_the_collapse_mode_read_as_parallel():
     """The rendered replica's collapse rates near the CPA (S_x 6 %, S_y 1 % of the frames):
     frames whose S_x collapsed are left out of the L3x fit instead of making its slope (with
-    the former analytic fit's 13 % and 7 % this harness gives 5.4 %, the plain L3x rule 6.3 %;
+    the former analytic fit's 13 % and 7 % this harness gives 5.3 %, the plain L3x rule 6.3 %;
     docs/estimator.md)."""
     frac, _, n, plain = _fractions(0.0, 15.0, collapse_x=0.06, collapse_y=0.01)
     assert n > 300
