@@ -8,6 +8,9 @@
   num_threads``, sim/perception.py), 1 in a worker that shares the machine with others.
 * ``ENCSIM_WORKER_THREADS``: ``1`` or ``0`` forces one thread per campaign worker on or off
   (default: on when more than one worker runs), for measuring both ways (bench/bench_campaign.py).
+* ``ENCSIM_RENDER_SIDE_THREAD``: ``0`` in a one-thread worker: the renderer then computes the
+  clear sky's samples in its own thread instead of beside the ground's draw (``[render]
+  sky_fill_thread``; the same bytes either way), so that a worker uses one core.
 """
 
 from __future__ import annotations
@@ -15,7 +18,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-__all__ = ["CACHE_DIR", "worker_env", "apply_render_env", "single_thread_workers"]
+__all__ = ["CACHE_DIR", "worker_env", "apply_render_env", "single_thread_workers", "side_thread_allowed"]
 
 CACHE_DIR = Path(os.environ.get("ENCSIM_CACHE_DIR", Path(__file__).resolve().parents[3] / ".cache"))
 
@@ -27,7 +30,14 @@ def worker_env(single_thread: bool = False) -> dict[str, str]:
         env["OMP_NUM_THREADS"] = "1"
         env["NUMBA_NUM_THREADS"] = "1"
         env["ENCSIM_CV_THREADS"] = "1"
+        env["ENCSIM_RENDER_SIDE_THREAD"] = "0"
     return env
+
+
+def side_thread_allowed() -> bool:
+    """Whether this process may run a renderer's helper thread beside its draws (not in a
+    one-thread campaign worker: ``ENCSIM_RENDER_SIDE_THREAD=0``)."""
+    return os.environ.get("ENCSIM_RENDER_SIDE_THREAD", "").strip() != "0"
 
 
 def single_thread_workers(n_workers: int) -> bool:

@@ -74,6 +74,7 @@ from sim.sensors.render.scene import (  # noqa: E402
     sky_texture,
 )
 from sim.sensors.render.effects import CameraChain, SensorEffectsConfig, exposure  # noqa: E402
+from sim.sensors.render.env import side_thread_allowed  # noqa: E402
 from sim.sensors.render.fast import (  # noqa: E402
     KEY_MIN_FRAMES,
     RenderConfig,
@@ -667,7 +668,7 @@ class Renderer:
         # while llvmpipe draws the ground (whose second thread adds little, docs/rendering.md);
         # the composite takes them where the ground left a pixel empty: the same bytes.
         fill = None
-        if self.render_cfg.sky_fill_thread:
+        if self.render_cfg.sky_fill_thread and side_thread_allowed():
             rows = sky_rows(rot, cam, height_m, self.scene_cfg.ground_extent_m, self.scene_cfg.ground_texture_period_m)
             fill = _side_pool().submit(sky_fill, key.image, hm, rows, cam.width_px)
         try:
