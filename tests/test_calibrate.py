@@ -258,6 +258,7 @@ def test_errors_name_the_file(tmp_path, capsys):
         load_calibration_data([analytic])
 
 
+@pytest.mark.slow  # ~5.5 s idle (a whole clutter fit): the fast suite stays under a minute
 def test_clutter_fit_recovers_the_rate_elevations_and_persistence(tmp_path, straight_flight):
     """World-fixed clutter objects of a known model (under 40 % cloud) through the loop, then
     `encsim calibrate --clutter`: the false detections per frame, their elevations above the

@@ -5,7 +5,8 @@ import pytest
 from sim.scenario.campaign import load_campaign
 from sim.core.config import ConfigError
 
-SHIPPED = ["smoke", "paper_replica_close", "paper_replica_far", "crossing_broad"]
+# crossing_broad expands 4000 run specs (~7 s idle): slow, so the fast suite stays under a minute.
+SHIPPED = ["smoke", "paper_replica_close", "paper_replica_far", pytest.param("crossing_broad", marks=pytest.mark.slow)]
 
 
 @pytest.mark.parametrize("name", SHIPPED)

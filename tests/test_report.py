@@ -17,6 +17,7 @@ def _links(index: Path) -> list[str]:
     return re.findall(r"(?:src|href)='([^']+)'", index.read_text())
 
 
+@pytest.mark.slow  # ~6 s idle (a tune sweep and a report): the fast suite stays under a minute
 def test_report_runs_tune_and_links_existing_pngs(tmp_path: Path) -> None:
     camp = write_synthetic_campaign(tmp_path / "camp", 80, seed=2, paired=True, sensors=("analytic", "rendered"))
     index = write_report(camp.result_dir)
