@@ -939,33 +939,10 @@ def residual_table(model: AnalyticSensorModel, data: CalibrationData, hit, sky, 
         mb, ms = model.core_error(ax, sz, vw, ct)
         return _robust((mb[:, None] + ms[:, None] * draw_rng.standard_normal((mb.size, n_draw))).ravel())
 
-    by_size = []
-    for lo, hi in zip(SIZE_BINS_PX[:-1], SIZE_BINS_PX[1:]):
-        m = sky & (size >= lo) & (size < hi)
-        if not m.any():
-            continue
-        mh = m & h
-        row = {"size_lo_px": lo, "size_hi_px": hi, "n_frames": int(m.sum()), "n_detected": int(mh.sum()),
-               "rate_rendered": float(h[m].mean()), "rate_model": float(p[m].mean())}
-        for ax, r in (("sx", rx), ("sy", ry)):
-            if mh.sum():
-                c = r[mh] < COLLAPSE_RATIO
-                row[f"{ax}_collapse_rendered"] = float(c.mean())
-                row[f"{ax}_collapse_model"] = float(model.collapse_probability(ax, size[mh], view[mh], contrast[mh]).mean())
-                core = r[mh][~c] - 1.0
-                if core.size >= 3:
-                    b, s = _robust(core)
-                    row[f"{ax}_bias_rendered"], row[f"{ax}_sd_rendered"] = b, s
-                    row[f"{ax}_bias_model"], row[f"{ax}_sd_model"] = model_core(ax, size[mh][~c], view[mh][~c], contrast[mh][~c])
-        by_size.append(row)
-    # The size errors per contrast bin (detected frames at their quintiles).
-    by_contrast_sizes = []
-    cqh = np.quantile(contrast[h], np.linspace(0, 1, 6)) if h.sum() >= 10 else []
-    for lo, hi in zip(cqh[:-1], cqh[1:]):
-        mh = h & (contrast >= lo) & (contrast <= hi)
-        if not mh.any():
-            continue
-        row = {"contrast_lo": float(lo), "contrast_hi": float(hi), "n_detected": int(mh.sum())}
+    def size_errors(mh):
+        """Per axis over the detected frames ``mh``: the collapse rate and the uncollapsed
+        errors' bias and spread, rendered and model (the model's draws in call order)."""
+        row = {}
         for ax, r in (("sx", rx), ("sy", ry)):
             c = r[mh] < COLLAPSE_RATIO
             row[f"{ax}_collapse_rendered"] = float(c.mean())
@@ -975,6 +952,28 @@ def residual_table(model: AnalyticSensorModel, data: CalibrationData, hit, sky, 
                 b, s = _robust(core)
                 mb, ms = model_core(ax, size[mh][~c], view[mh][~c], contrast[mh][~c])
                 row.update({f"{ax}_bias_rendered": b, f"{ax}_sd_rendered": s, f"{ax}_bias_model": mb, f"{ax}_sd_model": ms})
+        return row
+
+    by_size = []
+    for lo, hi in zip(SIZE_BINS_PX[:-1], SIZE_BINS_PX[1:]):
+        m = sky & (size >= lo) & (size < hi)
+        if not m.any():
+            continue
+        mh = m & h
+        row = {"size_lo_px": lo, "size_hi_px": hi, "n_frames": int(m.sum()), "n_detected": int(mh.sum()),
+               "rate_rendered": float(h[m].mean()), "rate_model": float(p[m].mean())}
+        if mh.any():
+            row.update(size_errors(mh))
+        by_size.append(row)
+    # The size errors per contrast bin (detected frames at their quintiles).
+    by_contrast_sizes = []
+    cqh = np.quantile(contrast[h], np.linspace(0, 1, 6)) if h.sum() >= 10 else []
+    for lo, hi in zip(cqh[:-1], cqh[1:]):
+        mh = h & (contrast >= lo) & (contrast <= hi)
+        if not mh.any():
+            continue
+        row = {"contrast_lo": float(lo), "contrast_hi": float(hi), "n_detected": int(mh.sum())}
+        row.update(size_errors(mh))
         by_contrast_sizes.append(row)
     by_contrast = []
     cq = np.quantile(contrast[sky], np.linspace(0, 1, 6)) if sky.any() else []

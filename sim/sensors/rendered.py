@@ -30,7 +30,7 @@ class RenderedSensor:
         self.cameras = tuple(cameras)
 
     def observe(self, t_s, own, intruder, rng, truth: TruthView) -> SensorFrame:
-        if len(self.cameras) > 1 and getattr(self.renderer.render_cfg, "overlap_cameras", False):
+        if len(self.cameras) > 1 and self.renderer.render_cfg.overlap_cameras:
             return self._observe_overlapped(t_s, own, intruder, rng)
         images = {}
         render_s = detect_s = 0.0
