@@ -68,7 +68,9 @@ def run_encounter(
     ``sinks``: objects with ``write(step, records, own, intruder)`` called after every camera
     tick (the overlay video, the frame recorder of sim/sinks/) and ``close()`` at the end.
     ``flight_factory(scenario, plan)`` replaces the JSBSim flight (sim/flight/flight.py Flight)
-    with another object of its interface (the tests' straight-line flight).
+    with another object of its interface (the tests' straight-line flight): ``own``,
+    ``intruder`` (``raw()``, ``state()``, ``name``, ``limits``), ``own_autopilot``, ``t_s``,
+    ``advance(n_ticks)``, ``diverged_reason()``.
     """
     from sim.avoidance import AvoidanceState, step_avoidance
 
@@ -93,8 +95,7 @@ def run_encounter(
     # Trajectories are logged at the control rate (40 Hz by default); the true CPA is refined
     # between samples (sim/truth.py), so this loses nothing measurable.
     log_period = ctl_period
-    flight = RecordedFlight(scenario, plan, streams["flight"], capacity=n_ticks // log_period + 2,
-                            flight=flight_factory(scenario, plan) if flight_factory is not None else None)
+    flight = RecordedFlight(scenario, plan, streams["flight"], flight=flight_factory(scenario, plan) if flight_factory is not None else None)
     dt = 1.0 / rates.fdm_hz
     span_m, height_m = airframe_dimensions(scenario.intruder.aircraft)
     bank_limit = math.radians(scenario.own.bank_limit_deg if scenario.own.bank_limit_deg is not None else flight.own_bank_limit_deg)
@@ -121,8 +122,11 @@ def run_encounter(
     status = "ok"
     terminated = "duration"
     last_progress_t = 0.0
+    # Divergence is checked every this many ticks (0.1 s at 120 Hz).
+    check_period = 12
+    tick = 0
     try:
-        for tick in range(n_ticks + 1):
+        while True:
             t = tick * dt
             if tick % ctl_period == 0:
                 # Decisions whose processing latency has elapsed take effect now.
@@ -167,18 +171,31 @@ def run_encounter(
                 frame_index += 1
                 next_capture = frame_index * cam_period + jit
                 next_capture = max(next_capture, tick + 1)
-            reason = flight.diverged_reason() if tick % 12 == 0 else None
+            reason = flight.diverged_reason() if tick % check_period == 0 else None
             if reason is not None:
                 status = f"diverged: {reason}"
                 terminated = reason
                 break
             if tick % log_period == 0 or tick == n_ticks:
                 flight.record()
-            if tick < n_ticks:
-                flight.step()
-            if progress is not None and (t - last_progress_t >= 0.5 or tick == n_ticks):
+            if tick == n_ticks:
+                if progress is not None:
+                    progress.update(round(t - last_progress_t, 6))
+                break
+            # Fly on to the next tick with something to do (control, capture, check, log): the
+            # ticks in between only step the flight, in one call.
+            if progress is not None:
+                nxt = tick + 1
+            else:
+                nxt = min(n_ticks, tick - tick % ctl_period + ctl_period, tick - tick % log_period + log_period,
+                          tick - tick % check_period + check_period)
+                if pipeline is not None:
+                    nxt = min(nxt, next_capture)
+            flight.advance(nxt - tick)
+            if progress is not None and t - last_progress_t >= 0.5:
                 progress.update(round(t - last_progress_t, 6))
                 last_progress_t = t
+            tick = nxt
     finally:
         for sink in sinks:
             sink.close()
@@ -215,7 +232,7 @@ class RecordedFlight:
     """The two-aircraft flight (sim/flight/flight.py) with the loop's recording and the avoidance
     commands applied to the own autopilot."""
 
-    def __init__(self, scenario: Scenario, plan, seed_seq, capacity: int = 0, flight=None):
+    def __init__(self, scenario: Scenario, plan, seed_seq, flight=None):
         if flight is None:
             from sim.flight.flight import Flight
 
@@ -226,13 +243,12 @@ class RecordedFlight:
         self._offset = 0.0
         # The ground floor of every avoidance command (built-in or plug-in): [avoidance] min_height_m.
         self.min_height_m = scenario.avoidance.min_height_m
-        # Recorded rows (own raw() then intruder raw()), preallocated for ``capacity`` records
-        # and grown when more come.
-        self._n = 0
-        self._rows = np.empty((0, 0))
-        self._t = np.empty(0)
-        self._mode = np.empty(0, dtype=np.int8)
-        self._capacity = max(int(capacity), 1)
+        # Recorded rows (own raw() then intruder raw()), kept as lists and made arrays once, when
+        # asked for (a list append per record is a fraction of a numpy row assignment's cost).
+        self._rows: list[list[float]] = []
+        self._t: list[float] = []
+        self._mode: list[bool] = []
+        self._arrays: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def own_state(self) -> AircraftState:
         return self.flight.own.state()
@@ -256,33 +272,27 @@ class RecordedFlight:
     def step(self) -> None:
         self.flight.step()
 
+    def advance(self, n_ticks: int) -> None:
+        self.flight.advance(n_ticks)
+
     def record(self) -> None:
         f = self.flight
-        own, intr = f.own.raw(), f.intruder.raw()
-        k = self._n
-        if k >= self._rows.shape[0]:
-            self._grow(len(own) + len(intr))
-        n = len(own)
-        row = self._rows[k]
-        row[:n] = own
-        row[n:] = intr
-        self._t[k] = f.t_s
-        self._mode[k] = f.own_autopilot.mode == "bank"
-        self._n = k + 1
+        self._rows.append(f.own.raw() + f.intruder.raw())
+        self._t.append(f.t_s)
+        self._mode.append(f.own_autopilot.mode == "bank")
+        self._arrays = None
 
-    def _grow(self, width: int) -> None:
-        cap = max(self._capacity, 2 * self._rows.shape[0])
-        rows, t, mode = np.empty((cap, width)), np.empty(cap), np.zeros(cap, dtype=np.int8)
-        k = self._n
-        if k:
-            rows[:k], t[:k], mode[:k] = self._rows[:k], self._t[:k], self._mode[:k]
-        self._rows, self._t, self._mode = rows, t, mode
+    def _recorded(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(rows (k, 2 n), t_s (k,), own autopilot in bank mode (k,) int8) of the records so far."""
+        if self._arrays is None:
+            rows = np.array(self._rows, dtype=float) if self._rows else np.empty((0, 0))
+            self._arrays = (rows, np.array(self._t, dtype=float), np.array(self._mode, dtype=np.int8))
+        return self._arrays
 
     def trajectories(self) -> dict:
-        k = self._n
-        rows = self._rows[:k]
-        n = rows.shape[1] // 2 if k else 0
-        return {"t_s": self._t[:k], "own_pos_ned_m": rows[:, 0:3], "intruder_pos_ned_m": rows[:, n : n + 3], "rows": rows, "n": n}
+        rows, t, _ = self._recorded()
+        n = rows.shape[1] // 2 if len(t) else 0
+        return {"t_s": t, "own_pos_ned_m": rows[:, 0:3], "intruder_pos_ned_m": rows[:, n : n + 3], "rows": rows, "n": n}
 
     def trajectory_table(self):
         """Both trajectories, long format: one row per recorded tick per aircraft."""
@@ -297,7 +307,7 @@ class RecordedFlight:
                 "role_model": [self.flight.own.name] * len(t) + [self.flight.intruder.name] * len(t)}
         for i, name in enumerate(names):
             cols[name] = np.concatenate([rows[:, i], rows[:, n + i]])
-        cols["autopilot_mode"] = ["bank" if m else "track" for m in self._mode[: len(t)].tolist()] + ["track"] * len(t)
+        cols["autopilot_mode"] = ["bank" if m else "track" for m in self._recorded()[2].tolist()] + ["track"] * len(t)
         return pa.table(cols)
 
 

@@ -127,7 +127,7 @@ class _HoldingAutopilot:
 
 class StraightFlight:
     """Both aircraft exactly on the planned straight tracks: the flight interface the loop
-    uses (``own``, ``intruder``, ``own_autopilot``, ``step``, ``t_s``, ``diverged_reason``)."""
+    uses (``own``, ``intruder``, ``own_autopilot``, ``step``, ``advance``, ``t_s``, ``diverged_reason``)."""
 
     def __init__(self, scenario, plan, fdm_hz: float):
         from sim.flight.autopilot import Track
@@ -144,7 +144,10 @@ class StraightFlight:
         return self.tick * self.dt_s
 
     def step(self) -> None:
-        self.tick += 1
+        self.advance(1)
+
+    def advance(self, n_ticks: int) -> None:
+        self.tick += n_ticks
         self.own.t_s = self.intruder.t_s = self.t_s
 
     def diverged_reason(self):

@@ -283,23 +283,26 @@ def test_streaming_estimators_give_estimate_of_their_window():
 
 
 @pytest.mark.slow
-def test_closed_loop_trajectory_log_grows_past_its_capacity():
+def test_closed_loop_trajectory_log_holds_the_recorded_states_and_advance_is_step():
     from sim.core.seeding import encounter_streams as _streams
     from sim.loop import RecordedFlight
     from sim.scenario import plan_encounter
 
     sc = load_scenario("paper_close")
     plan = plan_encounter(sc)
-    small, big = RecordedFlight(sc, plan, _streams(3)["flight"], capacity=1), RecordedFlight(sc, plan, _streams(3)["flight"], capacity=500)
-    for k in range(300):
-        if k % 3 == 0:
-            small.record()
-            big.record()
-        small.step()
-        big.step()
-    a, b = small.trajectories(), big.trajectories()
-    assert len(a["t_s"]) == 100 and np.array_equal(a["rows"], b["rows"]) and np.array_equal(a["t_s"], b["t_s"])
-    assert small.trajectory_table().equals(big.trajectory_table())
+    stepped, advanced = RecordedFlight(sc, plan, _streams(3)["flight"]), RecordedFlight(sc, plan, _streams(3)["flight"])
+    expected = []
+    for k in range(0, 300, 3):
+        stepped.record()
+        advanced.record()
+        expected.append(stepped.flight.own.raw() + stepped.flight.intruder.raw())
+        for _ in range(3):
+            stepped.step()
+        advanced.advance(3)
+    a, b = stepped.trajectories(), advanced.trajectories()
+    assert len(a["t_s"]) == 100 and np.array_equal(a["rows"], np.array(expected)) and np.array_equal(a["t_s"], np.arange(0, 300, 3) * (1.0 / 120.0))
+    assert np.array_equal(a["rows"], b["rows"]) and np.array_equal(a["t_s"], b["t_s"])
+    assert stepped.trajectory_table().equals(advanced.trajectory_table())
 
 
 def test_visible_horizon_distance_scalar_path_equals_array_path():

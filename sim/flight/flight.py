@@ -517,23 +517,38 @@ class Flight:
 
     def step(self) -> None:
         """One FDM tick of both aircraft; the autopilots act first on control ticks."""
+        self.advance(1)
+
+    def advance(self, n_ticks: int) -> None:
+        """``n_ticks`` FDM ticks: the same as that many calls of :meth:`step` (the closed loop
+        steps through the ticks between its events with one call)."""
         own, intr = self.own, self.intruder
-        if self.tick % self.control_ticks == 0:
-            if self.own_nav is None and self.intruder_nav is None:
-                own.apply_values(self.own_autopilot.update_raw(own._raw_cached()))
-                intr.apply_values(self.intruder_autopilot.update_raw(intr._raw_cached()))
-            else:
-                for ac, ap, nav in ((own, self.own_autopilot, self.own_nav), (intr, self.intruder_autopilot, self.intruder_nav)):
-                    raw = ac._raw_cached()
-                    if nav is not None:
-                        raw = nav.sensed(raw)
-                        nav.step()
-                    ac.apply_values(ap.update_raw(raw))
-        own._run()
-        own.tick += 1
-        intr._run()
-        intr.tick += 1
-        self.tick += 1
+        run_own, run_intr = own._run, intr._run
+        ct = self.control_ticks
+        tick = self.tick
+        for _ in range(n_ticks):
+            if tick % ct == 0:
+                self._control()
+            run_own()
+            own.tick += 1
+            run_intr()
+            intr.tick += 1
+            tick += 1
+        self.tick = tick
+
+    def _control(self) -> None:
+        """The autopilots' commands of this control tick, from this tick's states."""
+        own, intr = self.own, self.intruder
+        if self.own_nav is None and self.intruder_nav is None:
+            own.apply_values(self.own_autopilot.update_raw(own._raw_cached()))
+            intr.apply_values(self.intruder_autopilot.update_raw(intr._raw_cached()))
+            return
+        for ac, ap, nav in ((own, self.own_autopilot, self.own_nav), (intr, self.intruder_autopilot, self.intruder_nav)):
+            raw = ac._raw_cached()
+            if nav is not None:
+                raw = nav.sensed(raw)
+                nav.step()
+            ac.apply_values(ap.update_raw(raw))
 
     def diverged_reason(self) -> str | None:
         """None, or ``"own: <reason>"`` / ``"intruder: <reason>"``."""
