@@ -150,19 +150,25 @@ def pi_step(error: float, integ: float, kp: float, ki: float, dt_s: float, lo: f
     if (u > hi and error > 0.0) or (u < lo and error < 0.0):
         cand = integ
         u = bias + kp * error + ki * cand
-    return min(max(u, lo), hi), cand
+    # min(max(u, lo), hi) without the builtins' call cost (the same comparisons, NaN included).
+    u = lo if u < lo else u
+    return (hi if u > hi else u), cand
 
 
 def slew(target: float, previous: float, max_step: float) -> float:
     """``target`` limited to within ``max_step`` of ``previous``."""
-    return previous + min(max(target - previous, -max_step), max_step)
+    d = target - previous
+    d = -max_step if d < -max_step else d  # min(max(d, -max_step), max_step), as in pi_step
+    return previous + (max_step if d > max_step else d)
 
 
 def cross_track_error(pos_ned_m: np.ndarray, track: Track) -> float:
     """Signed horizontal distance (m) from the track line, positive right of it."""
-    dn = float(pos_ned_m[0] - track.point_ned_m[0])
-    de = float(pos_ned_m[1] - track.point_ned_m[1])
-    return -math.sin(track.course_rad) * dn + math.cos(track.course_rad) * de
+    p = track.point_ned_m
+    dn = float(pos_ned_m[0] - p[0])
+    de = float(pos_ned_m[1] - p[1])
+    c = track.course_rad
+    return -math.sin(c) * dn + math.cos(c) * de
 
 
 def vector_field_course(cross_track_m: float, path_course_rad: float, gains: AutopilotGains) -> float:
@@ -176,8 +182,9 @@ def course_to_bank(course_cmd_rad: float, course_rad: float, ground_speed_mps: f
     """Bank command (rad) turning the ground course towards the command at a rate
     ``k_chi`` times the course error (coordinated turn: ``chi_dot = g tan(phi) / V``)."""
     err = float(wrap_pi(course_cmd_rad - course_rad))
-    phi = math.atan(max(ground_speed_mps, 1.0) * gains.k_chi_per_s * err / G_MPS2)
-    return min(max(phi, -bank_limit_rad), bank_limit_rad)
+    phi = math.atan((1.0 if ground_speed_mps < 1.0 else ground_speed_mps) * gains.k_chi_per_s * err / G_MPS2)  # max(V, 1.0)
+    phi = -bank_limit_rad if phi < -bank_limit_rad else phi  # min(max(phi, -limit), limit)
+    return bank_limit_rad if phi > bank_limit_rad else phi
 
 
 def bank_to_aileron(bank_cmd_rad: float, phi_rad: float, p_radps: float, integ: float, gains: AutopilotGains, dt_s: float, aileron_trim: float = 0.0):
@@ -192,7 +199,7 @@ def sideslip_to_rudder(beta_rad: float, r_radps: float, phi_rad: float, theta_ra
     needs rudder to cancel the yaw-rate damping) and a yaw damper acting on the yaw rate in
     excess of the coordinated-turn rate ``g sin(phi) cos(theta) / V``.
     Returns ``(rudder_norm, integ_new)``."""
-    r_turn = G_MPS2 * math.sin(phi_rad) * math.cos(theta_rad) / max(airspeed_mps, 1.0)
+    r_turn = G_MPS2 * math.sin(phi_rad) * math.cos(theta_rad) / (1.0 if airspeed_mps < 1.0 else airspeed_mps)  # max(V, 1.0)
     bias = rudder_trim + gains.k_r_per_radps * (r_radps - r_turn)
     return pi_step(-beta_rad, integ, gains.k_beta_per_rad, gains.ki_beta_per_rad_s, dt_s, -1.0, 1.0, bias)
 
@@ -204,7 +211,8 @@ def altitude_to_pitch(height_cmd_m: float, height_m: float, climb_rate_mps: floa
     (load factor 1/cos(phi)). On a climbing path (``climb_rate_cmd_mps``) the pitch is
     biased by its flight-path angle ``gamma_cmd_rad`` (pitch = alpha + gamma in a steady
     climb). Returns ``(theta_cmd_rad, integ_new)``."""
-    cphi = max(math.cos(phi_rad), 0.3)
+    cphi = math.cos(phi_rad)
+    cphi = 0.3 if cphi < 0.3 else cphi  # max(cos(phi), 0.3)
     ff = gains.alpha_per_g_rad * (1.0 / cphi - 1.0)
     err = height_cmd_m - height_m
     th0 = theta_trim_rad + gamma_cmd_rad
@@ -215,7 +223,8 @@ def altitude_to_pitch(height_cmd_m: float, height_m: float, climb_rate_mps: floa
 def pitch_to_elevator(theta_cmd_rad: float, theta_rad: float, q_radps: float, gains: AutopilotGains, elevator_trim: float) -> float:
     """Elevator (normalised, positive nose down) holding a pitch angle, with pitch-rate damping."""
     u = elevator_trim - gains.k_theta_per_rad * (theta_cmd_rad - theta_rad) + gains.kd_q_per_radps * q_radps
-    return min(max(u, -1.0), 1.0)
+    u = -1.0 if u < -1.0 else u  # min(max(u, -1.0), 1.0)
+    return 1.0 if u > 1.0 else u
 
 
 def airspeed_to_throttle(airspeed_cmd_mps: float, airspeed_mps: float, integ: float, gains: AutopilotGains, throttle_trim: float, dt_s: float):
@@ -300,6 +309,6 @@ class Autopilot:
         thr, self._i_v = airspeed_to_throttle(tr.airspeed_mps, airspeed_mps, self._i_v, g, trim.throttle_norm, dt)
         step = g.surface_rate_per_s * dt
         le, la, lr, _ = self._last
-        cmd = (le + min(max(ele - le, -step), step), la + min(max(ail - la, -step), step), lr + min(max(rud - lr, -step), step), thr)
+        cmd = (slew(ele, le, step), slew(ail, la, step), slew(rud, lr, step), thr)
         self._last = cmd
         return cmd
