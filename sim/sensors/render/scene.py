@@ -170,20 +170,57 @@ def haze_transmittance(distance_m, visibility_km: float):
     return np.exp(-KOSCHMIEDER * np.asarray(distance_m, dtype=float) / (visibility_km * 1000.0))
 
 
+def _cie_gradation(coeffs, z):
+    """CIE gradation function phi(Z) of the sky type's coefficients (a, b, c, d, e)."""
+    a, b = coeffs[0], coeffs[1]
+    cz = np.cos(z)
+    return 1.0 + a * np.exp(b / np.maximum(cz, 1e-6))
+
+
+def _cie_indicatrix(coeffs, x):
+    """CIE scattering indicatrix f(chi) of the sky type's coefficients (a, b, c, d, e)."""
+    c, d, e = coeffs[2], coeffs[3], coeffs[4]
+    return 1.0 + c * (np.exp(d * x) - math.exp(d * math.pi / 2)) + e * np.cos(x) ** 2
+
+
+@dataclass(frozen=True)
+class _SkyConstants:
+    """What the clear-sky model needs of a scene configuration and does not change with the
+    direction: the sun's direction (read-only), the CIE coefficients, the zenith's
+    f(Z_sun) phi(0) normaliser."""
+
+    cfg: SceneConfig
+    sun_ned: np.ndarray
+    coeffs: tuple
+    norm: float
+
+
+#: id(cfg) -> _SkyConstants of the few scene configurations in use (SceneConfig is frozen:
+#: the same object gives the same constants; the entry keeps its object, so the id is its own).
+_SKY_CONSTANTS: dict[int, _SkyConstants] = {}
+
+
+def _sky_constants(cfg: SceneConfig) -> _SkyConstants:
+    """The :class:`_SkyConstants` of ``cfg``, computed once per configuration object (every
+    frame asks for them, per direction: the sky test, the intruder's contrast)."""
+    k = _SKY_CONSTANTS.get(id(cfg))
+    if k is None or k.cfg is not cfg:
+        sun = sun_direction_ned(cfg)
+        sun.flags.writeable = False
+        coeffs = CIE_SKY_TYPES[cfg.cie_sky_type]
+        zs = math.pi / 2 - math.radians(cfg.sun_elevation_deg)
+        k = _SkyConstants(cfg, sun, coeffs, _cie_indicatrix(coeffs, zs) * float(_cie_gradation(coeffs, 0.0)))
+        if len(_SKY_CONSTANTS) >= 16:
+            _SKY_CONSTANTS.clear()
+        _SKY_CONSTANTS[id(cfg)] = k
+    return k
+
+
 def _cie_relative(cfg: SceneConfig, zenith_rad, chi_rad):
     """CIE general sky luminance relative to the zenith's, at zenith angle Z and angular
     distance chi from the sun."""
-    a, b, c, d, e = CIE_SKY_TYPES[cfg.cie_sky_type]
-    zs = math.pi / 2 - math.radians(cfg.sun_elevation_deg)
-
-    def grad(z):
-        cz = np.cos(z)
-        return 1.0 + a * np.exp(b / np.maximum(cz, 1e-6))
-
-    def ind(x):
-        return 1.0 + c * (np.exp(d * x) - math.exp(d * math.pi / 2)) + e * np.cos(x) ** 2
-
-    return ind(chi_rad) * grad(zenith_rad) / (ind(zs) * float(grad(0.0)))
+    k = _sky_constants(cfg)
+    return _cie_indicatrix(k.coeffs, chi_rad) * _cie_gradation(k.coeffs, zenith_rad) / k.norm
 
 
 @dataclass(frozen=True)
@@ -204,11 +241,13 @@ def sky_luminance_kcd(cfg: SceneConfig, zenith_kcd: float, dirs_ned) -> np.ndarr
     d = np.asarray(dirs_ned, dtype=float)
     up = np.clip(-d[..., 2], 0.0, 1.0)
     z = np.arccos(up)
-    s = sun_direction_ned(cfg)
+    s = _sky_constants(cfg).sun_ned
     # The angular distance from the sun, of the direction raised onto the horizon if below.
     dd = d.copy()
     dd[..., 2] = -up
-    dd /= np.linalg.norm(dd, axis=-1, keepdims=True).clip(1e-12)
+    # |dd| floored at 1e-12: np.linalg.norm's own sum of squares and ndarray.clip's maximum,
+    # without their per-call wrappers.
+    dd /= np.maximum(np.sqrt(np.add.reduce(dd * dd, axis=-1, keepdims=True)), 1e-12)
     chi = np.arccos(np.clip(dd @ s, -1.0, 1.0))
     return zenith_kcd * _cie_relative(cfg, z, chi)
 
@@ -251,9 +290,9 @@ def face_luminance_kcd(cfg: SceneConfig, light: Daylight, normals_ned, albedo) -
     proportions (1 +- n.up) / 2 of the face's tilt. Self-shadowing between parts is not
     modelled (the underside of a high wing is already fully shadowed by its own facing)."""
     n = np.asarray(normals_ned, dtype=float)
-    s = sun_direction_ned(cfg)
+    s = _sky_constants(cfg).sun_ned
     n_up = -n[:, 2]
-    e = light.direct_normal_klx * np.clip(n @ s, 0.0, None)
+    e = light.direct_normal_klx * np.maximum(n @ s, 0.0)  # = np.clip(n @ s, 0.0, None)
     e = e + light.diffuse_horizontal_klx * 0.5 * (1.0 + n_up) + cfg.ground_albedo * light.global_horizontal_klx * 0.5 * (1.0 - n_up)
     return np.asarray(albedo, dtype=float) * e / math.pi
 
