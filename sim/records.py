@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import math
+import operator
 import os
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -127,6 +128,7 @@ class FrameRecord:
 
 #: Columns of the per-frame log, in order (the fields of :class:`FrameRecord`).
 FRAME_COLUMNS = [f.name for f in fields(FrameRecord)]
+_FRAME_FIELDS = operator.attrgetter(*FRAME_COLUMNS)
 
 
 def frame_table(records):
@@ -135,7 +137,10 @@ def frame_table(records):
 
     if not records:
         return pa.table({c: pa.array([], pa.float64()) for c in FRAME_COLUMNS})
-    return pa.table({c: [getattr(r, c) for r in records] for c in FRAME_COLUMNS})
+    # Each record's fields in one C call, transposed into the columns (the same lists as a
+    # getattr per field per record, at a fraction of the cost).
+    columns = zip(*map(_FRAME_FIELDS, records))
+    return pa.table({c: list(col) for c, col in zip(FRAME_COLUMNS, columns)})
 
 
 def finite_or_nan(v) -> float:
