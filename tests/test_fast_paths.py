@@ -316,3 +316,54 @@ def test_visible_horizon_distance_scalar_path_equals_array_path():
         arr = distance_above_visible_horizon_px(own, cam, xs, ys)
         for x, y, a in zip(xs, ys, arr):
             assert distance_above_visible_horizon_px(own, cam, float(x), float(y)) == pytest.approx(a, abs=1e-9)
+
+
+def _reference_sky_luminance(cfg, zenith_kcd, dirs_ned):
+    """sim/sensors/render/scene.py sky_luminance_kcd as it was written before its fast path:
+    np.clip, np.linalg.norm, the sun and the CIE normaliser computed on every call."""
+    from sim.sensors.render.scene import CIE_SKY_TYPES, sun_direction_ned
+
+    d = np.asarray(dirs_ned, dtype=float)
+    up = np.clip(-d[..., 2], 0.0, 1.0)
+    z = np.arccos(up)
+    s = sun_direction_ned(cfg)
+    dd = d.copy()
+    dd[..., 2] = -up
+    dd /= np.linalg.norm(dd, axis=-1, keepdims=True).clip(1e-12)
+    chi = np.arccos(np.clip(dd @ s, -1.0, 1.0))
+    a, b, c, dc, e = CIE_SKY_TYPES[cfg.cie_sky_type]
+    zs = math.pi / 2 - math.radians(cfg.sun_elevation_deg)
+
+    def grad(x):
+        return 1.0 + a * np.exp(b / np.maximum(np.cos(x), 1e-6))
+
+    def ind(x):
+        return 1.0 + c * (np.exp(dc * x) - math.exp(dc * math.pi / 2)) + e * np.cos(x) ** 2
+
+    return zenith_kcd * (ind(chi) * grad(z) / (ind(zs) * float(grad(0.0))))
+
+
+def test_sky_and_face_luminance_fast_paths_are_the_plain_formulas():
+    from sim.sensors.render.scene import CIE_SKY_TYPES, SceneConfig, daylight, face_luminance_kcd, sun_direction_ned
+
+    rng = np.random.default_rng(11)
+    dirs = rng.normal(size=(300, 3))
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    # Level, straight up and down, signed zeros, the sun's own direction.
+    special = [[1.0, 0.0, 0.0], [0.0, 1.0, -0.0], [0.6, 0.8, 0.0], [0.0, 0.0, -1.0], [0.0, 0.0, 1.0], [-0.0, 0.0, 0.0]]
+    for sky_type in sorted(CIE_SKY_TYPES):
+        for elev in (5.0, 35.0, 89.0):
+            cfg = dataclasses.replace(SceneConfig(), cie_sky_type=sky_type, sun_elevation_deg=elev)
+            special_cfg = special + [sun_direction_ned(cfg).tolist()]
+            from sim.sensors.render.scene import sky_luminance_kcd
+
+            for _ in range(2):  # the second time from the per-configuration constants
+                got = sky_luminance_kcd(cfg, 7.0, dirs)
+                assert np.array_equal(got, _reference_sky_luminance(cfg, 7.0, dirs))
+                for u in list(dirs[:40]) + [np.array(v) for v in special_cfg]:
+                    assert np.array_equal(sky_luminance_kcd(cfg, 7.0, u), _reference_sky_luminance(cfg, 7.0, u))
+            light = daylight(cfg)
+            albedo = rng.uniform(0.1, 0.9, len(dirs))
+            ref = albedo * (light.direct_normal_klx * np.clip(dirs @ sun_direction_ned(cfg), 0.0, None) + light.diffuse_horizontal_klx * 0.5 * (1.0 - dirs[:, 2])
+                            + cfg.ground_albedo * light.global_horizontal_klx * 0.5 * (1.0 + dirs[:, 2])) / math.pi
+            assert np.array_equal(face_luminance_kcd(cfg, light, dirs, albedo), ref)

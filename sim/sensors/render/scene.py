@@ -238,17 +238,19 @@ class Daylight:
 def sky_luminance_kcd(cfg: SceneConfig, zenith_kcd: float, dirs_ned) -> np.ndarray:
     """Clear-sky luminance (kcd/m^2) in the unit directions ``dirs_ned`` (..., 3); directions
     below the horizontal take the horizon's value (the air light of a long horizontal path)."""
+    # The clips are np.minimum(np.maximum(...)) and the norm np.linalg.norm's own sum of
+    # squares, without the per-call wrappers (a frame asks for one direction at a time). The
+    # clips' values are np.clip's (NaN propagates in both); only the sign of a zero 'up' may
+    # differ, which arccos and the sum of dd @ s do not see.
     d = np.asarray(dirs_ned, dtype=float)
-    up = np.clip(-d[..., 2], 0.0, 1.0)
+    up = np.minimum(np.maximum(-d[..., 2], 0.0), 1.0)
     z = np.arccos(up)
     s = _sky_constants(cfg).sun_ned
     # The angular distance from the sun, of the direction raised onto the horizon if below.
     dd = d.copy()
     dd[..., 2] = -up
-    # |dd| floored at 1e-12: np.linalg.norm's own sum of squares and ndarray.clip's maximum,
-    # without their per-call wrappers.
     dd /= np.maximum(np.sqrt(np.add.reduce(dd * dd, axis=-1, keepdims=True)), 1e-12)
-    chi = np.arccos(np.clip(dd @ s, -1.0, 1.0))
+    chi = np.arccos(np.minimum(np.maximum(dd @ s, -1.0), 1.0))
     return zenith_kcd * _cie_relative(cfg, z, chi)
 
 
