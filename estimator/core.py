@@ -19,9 +19,10 @@ Per window (arrays over the frames of one sliding window) the chain is:
    (:func:`linear_laws`) and their least-squares lines ``L = c + a tau``;
 3. the horizontal closest point P1 (eqs 6-7);
 4. the vertical rule: crossing the own horizontal plane or parallel to it, decided on the
-   line of ``L3x = ȳ/S̄x`` over the frames whose S̄x is consistent with the linear law of
-   ``1/S̄x`` (collapsed frames, a lost wing, left out), or on L3 where too few are
-   (:func:`_vertical_test`, :class:`EstimatorConfig`);
+   image *positions* with one depth shared by x̄, ȳ and the consistent sizes (a projective
+   fit of straight-line relative motion; collapsed sizes, a lost wing, left out), the
+   intruder's height line's slope tested for significance (:func:`_vertical_test`,
+   :class:`EstimatorConfig`);
 5. for a crossing, the crossing point P2 (eqs 9-10) and the 3D minimum by interpolation
    (eqs 11-14); for a parallel encounter P1 with ``CPA'_y/y = 2 mean(L3)`` (eq 8).
 
@@ -56,7 +57,7 @@ __all__ = [
     "estimate",
     "estimate_batch",
     "estimate_window",
-    "slope_t_critical",
+    "t_critical",
     "student_t_central_mass",
     "wrap_angle_rad",
 ]
@@ -82,33 +83,46 @@ class EstimatorConfig:
         Frames in the sliding least-squares window (>= 3: the slope test needs residual
         degrees of freedom). The flight test used 7 frames (about 1 s at 7.5 fps).
 
-    The vertical rule (docs/estimator.md, "Vertical rule") tests the line of the
-    centroid's height in units of the *horizontal* size, ``L3x = ȳ / S̄x ≈ Y / (2 R)``: it
-    crosses zero exactly when L3 does (where ȳ = 0), but does not carry the vertical size,
-    which grows with the elevation as the intruder's planform comes into view and is the
-    noisiest measurement. With ``t_C/y^x = -c3x / a3x`` its crossing time, a crossing of the
-    own horizontal plane is accepted iff all three hold:
+    The vertical rule (docs/estimator.md, "Vertical rule") decides from the image
+    *positions*, which a lost wing barely moves, with the sizes as evidence only where they are
+    consistent. Straight-line relative motion keeps the camera-frame coordinates (Xc, Y, Zc)
+    linear in time, so ``x̄ = f Xc / Zc`` and ``ȳ = f Y / Zc`` share one depth
+    ``Zc ∝ 1 + r tau`` and every consistent size obeys ``S̄ (1 + r tau) = S̄0`` (the law L1).
+    One weighted least-squares fit of the window's rows
+    ``x̄ (1 + r tau) = px + qx tau``, ``ȳ (1 + r tau) = py + qy tau`` and
+    ``S̄ (1 + r tau) = S̄0`` (for S̄x and S̄y' each, over its consistent frames) gives the
+    height ``Y(tau) ∝ py + qy tau``: parallel iff ``qy = 0``, and the crossing time
+    ``t_C/y^v = -py / qy`` (where ȳ = 0, the zero of L3 and L3x too). No size enters the
+    height line: where every size is collapsed the bearings alone carry the depth (their
+    curvature near the closest point). A crossing of the own horizontal plane is accepted iff
+    all three hold:
 
     ``crossing_t_stat_min``
-        the L3x slope is significant, ``|a3x| / se(a3x) >= crossing_t_stat_min`` (Student t
-        of the fitted slope) for a line over the full window; a line over fewer (consistent)
-        frames needs the t value of the same two-sided significance at its degrees of
-        freedom;
+        the slope is significant: ``|qy| / se(qy)`` reaches the Student t value that has, at the
+        fit's degrees of freedom (its rows less its unknowns), the two-sided significance that
+        ``crossing_t_stat_min`` has at ``window_frames - 2`` (a line over the window's frames);
+        ``se(qy)`` is scaled by the fit's own residuals;
     ``crossing_horizon_s``
-        ``|t_C/y^x - t| <= crossing_horizon_s`` (an absolute cap: a slope that is zero up to
+        ``|t_C/y^v - t| <= crossing_horizon_s`` (an absolute cap: a slope that is zero up to
         rounding puts the crossing far away);
     ``crossing_horizon_ratio``, ``crossing_horizon_min_s``
         the crossing happens on the encounter's own time scale,
-        ``|t_C/y^x - t| <= crossing_horizon_ratio * max(|t_C/x - t|, crossing_horizon_min_s)``:
+        ``|t_C/y^v - t| <= crossing_horizon_ratio * max(|t_C/x - t|, crossing_horizon_min_s)``:
         a crossing further away than that changes the vertical offset before the
         horizontal closest point by less than ``1 / crossing_horizon_ratio`` of the current
         offset (the parallel branch's error is bounded by it), and it is where the crossing
         times of turbulence-driven height wander and of slope noise lie (an offset Y and a
         spurious vertical speed dv put the crossing at Y / dv, many seconds away).
-    The rule fits L3x only over the frames whose horizontal size is consistent with the
-    linear law of the size, and tests the slope at the significance a full window's
-    ``crossing_t_stat_min`` has (see :func:`_vertical_test`):
 
+    The fit's weights are the measurement errors (only their ratios matter, since ``se(qy)``
+    is scaled by the residuals), measured on the rendered sensor's windows near the closest
+    point (docs/estimator.md):
+
+    ``crossing_centroid_x_sigma_px``, ``crossing_centroid_y_sigma_px``
+        the centroid's error about the fitted motion (px); x is the larger, since a lost wing
+        moves the box centre sideways;
+    ``crossing_size_sigma``
+        a consistent size's relative error about its law;
     ``crossing_size_tolerance``
         Relative tolerance of ``1/S̄`` about the window's line of ``1/S̄`` against time (the law
         L1 holds for each size): a frame is consistent when ``|w / line - 1| <=`` it. The line
@@ -117,26 +131,25 @@ class EstimatorConfig:
         lost wing, but not exceed it) and on which the size does not shrink (the range does
         not grow while the intruder closes); frames above it are collapsed and left out.
     ``crossing_min_frames``
-        Fewest consistent frames for a line fit of L3x (>= 3); with fewer, the rule tests the
-        L3 line (``ȳ / S̄y'``) over the frames consistent in the vertical size (when
-        ``crossing_size_fallback``), and with fewer of those too, or without the fallback, the
-        window reads as parallel (no usable size, no evidence of a crossing).
-    ``l3_sigma_floor``
-        Lower bound of the L3x residual standard deviation used in ``se(a3x)`` (L3x is
-        ``Y / (2 R)``, dimensionless). Keeps the t statistic finite on noise-free input,
-        where the residuals are rounding only; it is far below any real measurement noise
-        (1 px on a 10 px image is about 0.1 / 2 relative).
+        Fewest consistent frames of a size for its rows to enter the fit (>= 3); with fewer
+        the size is left out of it.
+    ``crossing_residual_floor``
+        Lower bound of the fit's residual scale (in units of the stated errors) used in
+        ``se(qy)``. Keeps the t statistic finite on noise-free input, where the residuals
+        are rounding only; it is far below any real measurement noise.
     """
 
     window_frames: int = field(default=7, metadata={"ge": 3, "doc": "frames per least-squares window"})
     crossing_horizon_s: float = field(default=60.0, metadata={"gt": 0, "doc": "max |t_C/y - t| of an accepted crossing"})
-    crossing_t_stat_min: float = field(default=3.0, metadata={"ge": 0, "doc": "min |a3x|/se(a3x) of an accepted crossing"})
+    crossing_t_stat_min: float = field(default=3.0, metadata={"ge": 0, "doc": "significance of an accepted crossing's height slope, as the t value of a line over the window"})
     crossing_horizon_ratio: float = field(default=2.0, metadata={"gt": 0, "doc": "max |t_C/y - t| / max(|t_C/x - t|, crossing_horizon_min_s) of an accepted crossing"})
     crossing_horizon_min_s: float = field(default=2.0, metadata={"gt": 0, "doc": "floor of the time to the horizontal CPA in the relative horizon (s)"})
     crossing_size_tolerance: float = field(default=0.15, metadata={"gt": 0, "lt": 1, "doc": "relative tolerance of 1/S about its line for a frame to count as not collapsed"})
-    crossing_min_frames: int = field(default=4, metadata={"ge": 3, "doc": "fewest consistent frames the vertical rule fits a line over"})
-    crossing_size_fallback: bool = field(default=True, metadata={"doc": "with too few consistent S_x frames, test L3 over the consistent S_y' frames (else: parallel)"})
-    l3_sigma_floor: float = field(default=1e-9, metadata={"ge": 0, "doc": "floor of the L3 residual std in se(a3)"})
+    crossing_min_frames: int = field(default=4, metadata={"ge": 3, "doc": "fewest consistent frames of a size for its rows to enter the vertical rule's fit"})
+    crossing_centroid_x_sigma_px: float = field(default=1.0, metadata={"gt": 0, "doc": "centroid x error about the fitted motion (px), the vertical rule's weight"})
+    crossing_centroid_y_sigma_px: float = field(default=0.7, metadata={"gt": 0, "doc": "centroid y error about the fitted motion (px), the vertical rule's weight"})
+    crossing_size_sigma: float = field(default=0.10, metadata={"gt": 0, "doc": "relative error of a consistent size about its law, the vertical rule's weight"})
+    crossing_residual_floor: float = field(default=1e-9, metadata={"ge": 0, "doc": "floor of the vertical rule fit's residual scale in se(qy)"})
 
     def validate(self) -> None:
         """Raise ``ValueError('field: reason')`` for the first invalid field."""
@@ -154,15 +167,16 @@ class EstimatorConfig:
             ("crossing_horizon_ratio", 0.0, True),
             ("crossing_horizon_min_s", 0.0, True),
             ("crossing_size_tolerance", 0.0, True),
-            ("l3_sigma_floor", 0.0, False),
+            ("crossing_centroid_x_sigma_px", 0.0, True),
+            ("crossing_centroid_y_sigma_px", 0.0, True),
+            ("crossing_size_sigma", 0.0, True),
+            ("crossing_residual_floor", 0.0, False),
         ):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not math.isfinite(v):
                 raise ValueError(f"{name}: must be a finite number, got {v!r}")
             if (strict and not v > lo) or (not strict and not v >= lo):
                 raise ValueError(f"{name}: must be {'>' if strict else '>='} {lo}, got {v}")
-        if not isinstance(self.crossing_size_fallback, (bool, np.bool_)):
-            raise ValueError(f"crossing_size_fallback: must be true or false, got {self.crossing_size_fallback!r}")
         if not self.crossing_size_tolerance < 1.0:
             raise ValueError(f"crossing_size_tolerance: must be < 1, got {self.crossing_size_tolerance}")
 
@@ -205,8 +219,7 @@ class CpaEstimate:
       plane (P2 and the interpolation were used), False for a parallel encounter (P1 is the
       3D minimum); ``tc_y_s`` the absolute crossing time ``-c3/a3`` of the L3 line (reported
       even when not accepted; inf/NaN when a3 = 0); ``a3_t_stat`` the t statistic of the
-      slope the rule tests: the L3x line over the frames consistent in S̄x, or the L3 line
-      (:class:`EstimatorConfig`); NaN when neither size has enough consistent frames.
+      slope the rule tests, the height line of its projective fit (:class:`EstimatorConfig`).
     Horizontal closest point P1 (eqs 6-8):
       ``tc_x_s`` absolute time, ``ttcpa_x_s = tc_x_s - t_s``, ``cpa_h_x = |CPA_x/x|``,
       ``beta_cpa_x_rad``, ``cpa_v_x`` vertical offset at P1 (``2 (c3 + a3 t_C/x)`` for a
@@ -418,7 +431,6 @@ def _fit_lines(t, x, y, sx, sy, f, cfg: EstimatorConfig):
     n, w = t.shape
     m = modified_image_parameters(x, y, sx, sy, f[:, None])
     l1, l2, l3 = _laws(m)
-    l3x = m.y_bar_px / m.sx_bar_px
 
     # Least squares against tau = t - t_ref (t_ref = last sample): c is the value at t_ref.
     t_ref = t[:, -1]
@@ -429,21 +441,18 @@ def _fit_lines(t, x, y, sx, sy, f, cfg: EstimatorConfig):
     inv_sxx = 1.0 / sxx
     dof = w - 2
 
-    # The four lines in one pass: rows [L1; L2; L3; L3x] (4n, w), each row fitted alone
-    # (the same per-row sums as fitting the laws one by one); L3x over the whole window is
-    # the vertical rule's line wherever every frame's S̄x is consistent.
-    law = np.concatenate((l1, l2, l3, l3x))
-    dtau4 = np.concatenate((dtau, dtau, dtau, dtau))
+    # The three lines in one pass: rows [L1; L2; L3] (3n, w), each row fitted alone (the
+    # same per-row sums as fitting the laws one by one).
+    law = np.concatenate((l1, l2, l3))
+    dtau3 = np.concatenate((dtau, dtau, dtau))
     mean = law.mean(axis=1)
     dev = law - mean[:, None]
-    a = np.einsum("ij,ij->i", dtau4, dev) * np.concatenate((inv_sxx, inv_sxx, inv_sxx, inv_sxx))
-    c = mean - a * np.concatenate((tau_mean, tau_mean, tau_mean, tau_mean))
-    resid = dev - a[:, None] * dtau4
+    a = np.einsum("ij,ij->i", dtau3, dev) * np.concatenate((inv_sxx, inv_sxx, inv_sxx))
+    c = mean - a * np.concatenate((tau_mean, tau_mean, tau_mean))
+    resid = dev - a[:, None] * dtau3
     sigma = np.sqrt(np.einsum("ij,ij->i", resid, resid) / dof)
-    a3x, c3x = a[3 * n :], c[3 * n :]
-    t3x = np.abs(a3x) / (np.maximum(sigma[3 * n :], cfg.l3_sigma_floor) * np.sqrt(inv_sxx))
-    vt = _vertical_test(tau, m, l3x, l3, (a3x, c3x, t3x), cfg)
-    return t_ref, a[: 3 * n], c[: 3 * n], sigma[: 3 * n], mean[: 3 * n], vt
+    vt = _vertical_test(tau, m, cfg)
+    return t_ref, a, c, sigma, mean, vt
 
 
 #: Windows per block of the consistent-frame search (its (block, pairs, w) arrays stay small).
@@ -498,22 +507,6 @@ def _consistent_frames(tau, w, tol: float):
     return mask, count
 
 
-def _masked_line(tau, law, mask, sigma_floor: float):
-    """Least-squares line of ``law`` over the masked frames of (n, m) windows (>= 3 each):
-    ``(slope, value at tau = 0, t statistic of the slope)``."""
-    wgt = mask.astype(float)
-    nk = wgt.sum(axis=1)
-    lw = np.where(mask, law, 0.0)
-    tm = (wgt * tau).sum(axis=1) / nk
-    dt = (tau - tm[:, None]) * wgt
-    sxx = np.einsum("ij,ij->i", dt, dt)
-    a = np.einsum("ij,ij->i", dt, lw) / sxx
-    c = lw.sum(axis=1) / nk - a * tm
-    resid = (lw - c[:, None] - a[:, None] * tau) * wgt
-    sigma = np.sqrt(np.einsum("ij,ij->i", resid, resid) / (nk - 2.0))
-    return a, c, np.abs(a) / (np.maximum(sigma, sigma_floor) / np.sqrt(sxx))
-
-
 def student_t_central_mass(t: float, dof: int) -> float:
     """``P(|T| <= t)`` for a Student t variable with ``dof >= 1`` (integer) degrees of freedom
     and ``t >= 0``, in closed form (Abramowitz & Stegun 26.7.3-4; pure Python, so the
@@ -536,19 +529,17 @@ def student_t_central_mass(t: float, dof: int) -> float:
 
 
 @lru_cache(maxsize=64)
-def slope_t_critical(t_min: float, w: int, n_frames: int) -> float:
-    """The t value a line's slope fitted over ``n_frames`` (>= 3) frames needs for the
-    two-sided significance that ``t_min`` has for a full window of ``w`` frames (Student t,
-    ``n - 2`` degrees of freedom); ``t_min`` itself for ``n_frames >= w``, inf when that
-    significance is below the float resolution."""
-    if n_frames >= w:
+def t_critical(t_min: float, dof_ref: int, dof: int) -> float:
+    """The Student t value with, at ``dof`` (>= 1) degrees of freedom, the two-sided
+    significance that ``t_min`` has at ``dof_ref``: ``t_min`` itself for ``dof == dof_ref``,
+    inf when that significance is below the float resolution."""
+    if dof == dof_ref:
         return float(t_min)
-    mass = student_t_central_mass(float(t_min), w - 2)
+    mass = student_t_central_mass(float(t_min), dof_ref)
     if mass >= 1.0:
         return math.inf
     if mass <= 0.0:
         return 0.0
-    dof = n_frames - 2
     lo, hi = 0.0, 1.0
     while student_t_central_mass(hi, dof) < mass:
         lo, hi = hi, 2.0 * hi
@@ -566,47 +557,72 @@ def slope_t_critical(t_min: float, w: int, n_frames: int) -> float:
 
 
 @lru_cache(maxsize=64)
-def _t_critical_table(t_min: float, w: int, k_min: int) -> np.ndarray:
-    """:func:`slope_t_critical` for 0..w frames (inf below ``k_min``), indexed by the frame count."""
-    table = np.array([math.inf] * k_min + [slope_t_critical(t_min, w, k) for k in range(k_min, w + 1)])
+def _t_critical_table(t_min: float, w: int) -> np.ndarray:
+    """:func:`t_critical` against a line over ``w`` frames, indexed by the degrees of freedom
+    0 .. 4 w (inf at 0)."""
+    table = np.array([math.inf] + [t_critical(t_min, w - 2, d) for d in range(1, 4 * w + 1)])
     table.setflags(write=False)
     return table
 
 
-def _vertical_test(tau, m: ModifiedImageParameters, l3x, l3, full_l3x, cfg: EstimatorConfig) -> dict:
+#: Unknowns of the vertical rule's fit: px, qx, py, qy, r, and the two sizes' S̄0.
+_VT_UNKNOWNS = 7
+
+
+def _vertical_test(tau, m: ModifiedImageParameters, cfg: EstimatorConfig) -> dict:
     """The vertical rule's slope test of (n, w) windows (EstimatorConfig, docs/estimator.md):
-    the line of ``L3x = ȳ / S̄x`` over the frames consistent in ``S̄x``, or, with fewer than
-    ``crossing_min_frames`` of those, that of ``L3 = ȳ / S̄y'`` over the frames consistent in
-    ``S̄y'``. ``full_l3x``: (slope, value at tau = 0, t statistic) of the L3x line over every
-    frame, used where all frames are consistent. Returns (n,) arrays: the tested line's slope
-    ``a`` and value ``c`` at tau = 0, its slope's t statistic ``t`` and the critical value
-    ``t_crit`` (inf where neither size has enough consistent frames, with ``t`` NaN)."""
+    one weighted least-squares fit per window of the rows ``x̄ (1 + r tau) = px + qx tau``
+    (weight ``1 / crossing_centroid_x_sigma_px``), ``ȳ (1 + r tau) = py + qy tau``
+    (``1 / crossing_centroid_y_sigma_px``) and, for S̄x and S̄y' each with at least
+    ``crossing_min_frames`` consistent frames, ``S̄ (1 + r tau) = S̄0`` over those frames
+    (divided by ``crossing_size_sigma S̄``). Returns (n,) arrays: the height line's slope
+    ``a = qy`` and value ``c = py`` at tau = 0, the slope's t statistic ``t`` and the
+    critical value ``t_crit`` at the fit's degrees of freedom."""
     n, w = tau.shape
-    tol, k_min = cfg.crossing_size_tolerance, cfg.crossing_min_frames
-    a, c, t = (v.copy() for v in full_l3x)
-    crit = np.full(n, float(cfg.crossing_t_stat_min))
+    wx = 1.0 / cfg.crossing_centroid_x_sigma_px
+    wy = 1.0 / cfg.crossing_centroid_y_sigma_px
+    xb, yb = m.x_bar_px, m.y_bar_px
+    a_mat = np.zeros((n, 4 * w, _VT_UNKNOWNS))
+    b = np.zeros((n, 4 * w))
+    a_mat[:, :w, 0] = wx
+    a_mat[:, :w, 1] = tau * wx
+    a_mat[:, :w, 4] = -tau * xb * wx
+    b[:, :w] = xb * wx
+    a_mat[:, w : 2 * w, 2] = wy
+    a_mat[:, w : 2 * w, 3] = tau * wy
+    a_mat[:, w : 2 * w, 4] = -tau * yb * wy
+    b[:, w : 2 * w] = yb * wy
+    rows = np.full(n, 2 * w)
+    unknowns = np.full(n, 5)
+    absent = []
     with np.errstate(divide="ignore", invalid="ignore"):
-        mask_x, cnt_x = _consistent_frames(tau, 1.0 / m.sx_bar_px, tol)
-        partial = np.flatnonzero(cnt_x < w)
-        if partial.size == 0:
-            return {"a": a, "c": c, "t": t, "t_crit": crit}
-        crit_table = _t_critical_table(cfg.crossing_t_stat_min, w, k_min)
-        ix = partial[cnt_x[partial] >= k_min]
-        if ix.size:
-            a[ix], c[ix], t[ix] = _masked_line(tau[ix], l3x[ix], mask_x[ix], cfg.l3_sigma_floor)
-            crit[ix] = crit_table[cnt_x[ix]]
-        iy = partial[cnt_x[partial] < k_min]
-        if iy.size:
-            a[iy] = c[iy] = t[iy] = np.nan
-            crit[iy] = math.inf
-        if iy.size and cfg.crossing_size_fallback:
-            mask_y, cnt_y = _consistent_frames(tau[iy], 1.0 / m.sy_bar_px[iy], tol)
-            ok = cnt_y >= k_min
-            if ok.any():
-                sel = iy[ok]
-                a[sel], c[sel], t[sel] = _masked_line(tau[sel], l3[sel], mask_y[ok], cfg.l3_sigma_floor)
-                crit[sel] = crit_table[cnt_y[ok]]
-    return {"a": a, "c": c, "t": t, "t_crit": crit}
+        for j, size in enumerate((m.sx_bar_px, m.sy_bar_px)):
+            mask, cnt = _consistent_frames(tau, 1.0 / size, cfg.crossing_size_tolerance)
+            used = cnt >= cfg.crossing_min_frames
+            ws = np.where(mask & used[:, None], 1.0 / cfg.crossing_size_sigma, 0.0)
+            sl = slice((2 + j) * w, (3 + j) * w)
+            # S̄ = S̄0 - r tau S̄, divided by sigma S̄: 1/sigma = S̄0 / (sigma S̄) - r tau / sigma.
+            a_mat[:, sl, 4] = -tau * ws
+            a_mat[:, sl, 5 + j] = ws / size
+            b[:, sl] = ws
+            rows = rows + np.where(used, cnt, 0)
+            unknowns = unknowns + used
+            absent.append(~used)
+    normal = np.einsum("nri,nrj->nij", a_mat, a_mat)
+    rhs = np.einsum("nri,nr->ni", a_mat, b)
+    for j, out in enumerate(absent):
+        normal[out, 5 + j, 5 + j] = 1.0  # a size left out: its unknown is 0, its column empty
+    # Equilibrate the columns (the depth column carries x̄ tau, hundreds of times the others).
+    d = 1.0 / np.sqrt(np.einsum("nii->ni", normal))
+    inv = np.linalg.inv(normal * d[:, :, None] * d[:, None, :]) * d[:, :, None] * d[:, None, :]
+    sol = np.einsum("nij,nj->ni", inv, rhs)
+    res = b - np.einsum("nri,ni->nr", a_mat, sol)
+    dof = rows - unknowns
+    scale = np.maximum(np.sqrt(np.einsum("nr,nr->n", res, res) / dof), cfg.crossing_residual_floor)
+    qy, py = sol[:, 3], sol[:, 2]
+    t = np.abs(qy) / (scale * np.sqrt(inv[:, 3, 3]))
+    crit = _t_critical_table(float(cfg.crossing_t_stat_min), w)[dof]
+    return {"a": qy, "c": py, "t": t, "t_crit": crit}
 
 
 def _where(cond, a, b):
@@ -638,11 +654,10 @@ def _solve(a1, a2, a3, c1, c2, c3, a_v, c_v, t_v, crit_v, l3_mean, beta_c, f, k,
         cpa_h_x = np.abs(cpa_xx)
         valid = np.isfinite(tc_x) & (det != 0.0)
 
-        # Vertical rule (EstimatorConfig, docs/estimator.md): on the tested line (L3x over the
-        # frames not collapsed in S̄x, see _vertical_test), crossing iff its slope is
-        # significant AND its crossing time is within the absolute horizon AND within the
-        # relative horizon of the encounter's own time scale, the time to the horizontal
-        # closest point.
+        # Vertical rule (EstimatorConfig, docs/estimator.md): on the height line of the
+        # projective fit (see _vertical_test), crossing iff its slope is significant AND its
+        # crossing time is within the absolute horizon AND within the relative horizon of the
+        # encounter's own time scale, the time to the horizontal closest point.
         tc_y = -c3 / a3
         tc_v = -c_v / a_v
         t_stat = t_v

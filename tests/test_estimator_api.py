@@ -47,8 +47,10 @@ def test_config_validate_names_the_field():
         ({"crossing_size_tolerance": math.nan}, "crossing_size_tolerance"),
         ({"crossing_min_frames": 2}, "crossing_min_frames"),
         ({"crossing_min_frames": 3.5}, "crossing_min_frames"),
-        ({"crossing_size_fallback": 1}, "crossing_size_fallback"),
-        ({"l3_sigma_floor": math.nan}, "l3_sigma_floor"),
+        ({"crossing_centroid_x_sigma_px": 0.0}, "crossing_centroid_x_sigma_px"),
+        ({"crossing_centroid_y_sigma_px": -1.0}, "crossing_centroid_y_sigma_px"),
+        ({"crossing_size_sigma": math.inf}, "crossing_size_sigma"),
+        ({"crossing_residual_floor": math.nan}, "crossing_residual_floor"),
     ):
         with pytest.raises(ValueError, match=rf"^{name}: "):
             EstimatorConfig(**kwargs).validate()
@@ -102,22 +104,23 @@ def test_no_relative_motion_is_flagged_invalid():
     assert not est.valid and math.isnan(est.ttcpa_s)
 
 
-def test_slope_t_critical_keeps_the_full_window_significance():
-    """The vertical rule's t threshold for a line over fewer frames (docs/estimator.md): the
-    Student t quantile of the full window's two-sided significance, in closed form."""
+def test_t_critical_keeps_the_full_window_significance():
+    """The vertical rule's t threshold at its fit's degrees of freedom (docs/estimator.md): the
+    Student t quantile of a line over the window's two-sided significance, in closed form."""
     from scipy.stats import t as student_t
 
-    from estimator.core import slope_t_critical, student_t_central_mass
+    from estimator.core import student_t_central_mass, t_critical
 
     for dof in (1, 2, 3, 5, 8, 31):
         for tv in (0.2, 1.0, 3.0, 12.0):
             assert student_t_central_mass(tv, dof) == pytest.approx(1.0 - 2.0 * student_t.sf(tv, dof), abs=1e-12)
-    for t_min, w in ((3.0, 7), (2.0, 7), (3.0, 12)):
-        assert slope_t_critical(t_min, w, w) == t_min
-        for n in range(3, w):
-            assert slope_t_critical(t_min, w, n) == pytest.approx(student_t.isf(student_t.sf(t_min, w - 2), n - 2), rel=1e-10)
-    assert [round(slope_t_critical(3.0, 7, n), 2) for n in (4, 5, 6)] == [5.63, 3.89, 3.29]
-    assert slope_t_critical(0.0, 7, 4) == 0.0 and slope_t_critical(1e6, 7, 4) == math.inf
+    for t_min, dof_ref in ((3.0, 5), (2.0, 5), (3.0, 10)):
+        assert t_critical(t_min, dof_ref, dof_ref) == t_min
+        for dof in (1, 2, 3, 4, 7, 9, 16, 23):
+            assert t_critical(t_min, dof_ref, dof) == pytest.approx(student_t.isf(student_t.sf(t_min, dof_ref), dof), rel=1e-10)
+    # A 7-frame window's t = 3 (5 dof) at the fit's usual 9 to 19 degrees of freedom.
+    assert [round(t_critical(3.0, 5, d), 2) for d in (2, 9, 19)] == [5.63, 2.57, 2.34]
+    assert t_critical(0.0, 5, 2) == 0.0 and t_critical(1e6, 5, 2) == math.inf
 
 
 def test_wrap_angle_half_open_interval():

@@ -22,7 +22,8 @@ and what made level windows read as crossings (issue 15), is added on top of it:
   size, for several consecutive frames (a two-state Markov chain, runs of 3 frames on average),
   in a fraction of the frames that depends on the view (the rendered sensor near the CPA: 6 %
   of the level replica's frames, 44 % of the descending crossing's); S_y collapses less often
-  and less deeply (40-60 %; 1 % and 31 %).
+  and less deeply (40-60 %; 1 % and 31 %); on an S_x collapse the box centre moves sideways by
+  0.36 x the lost half width (sd; the analytic fit of the rendered detector).
 """
 
 from __future__ import annotations
@@ -47,6 +48,11 @@ CAM_RAD = math.radians(30.0)
 HALF_W_PX, HALF_H_PX = 640.0, 480.0
 CLOSING_MPS = 37.0
 SIDE_M = 15.0
+#: Floor of a residual standard deviation in the former rules' t statistics (noise-free input).
+_SIGMA_FLOOR = 1e-9
+#: Centroid shift on an S_x collapse, sd in units of the lost half width (the analytic fit of
+#: the rendered detector, docs/analytic_sensor.md): the remaining blob sits off centre.
+COLLAPSE_SHIFT = 0.36
 
 
 def _wander_m(rng, t_s, sigma_mps=0.6, tau_s=2.0, dt_s=0.01):
@@ -96,7 +102,7 @@ def _plain_l3x_crossing(window, k, e, config: EstimatorConfig) -> bool:
     tau = t - t[-1]
     a, c = np.polyfit(tau, l3x, 1)
     resid = l3x - (c + a * tau)
-    se = max(math.sqrt(resid @ resid / (len(t) - 2)), config.l3_sigma_floor) / math.sqrt(((tau - tau.mean()) ** 2).sum())
+    se = max(math.sqrt(resid @ resid / (len(t) - 2)), _SIGMA_FLOOR) / math.sqrt(((tau - tau.mean()) ** 2).sum())
     tc = -c / a
     horizon = min(config.crossing_horizon_s, config.crossing_horizon_ratio * max(abs(e.ttcpa_x_s), config.crossing_horizon_min_s))
     return bool(abs(a) / se >= config.crossing_t_stat_min and abs(tc) <= horizon)
@@ -116,8 +122,9 @@ def _encounter_windows(rng, vertical_speed_mps: float, offset_at_cpa_m: float, c
     sy = img.sy_px * (K * np.cos(el) + DEPTH_R * np.abs(np.sin(el))) * (1.0 + _ar1(rng, t.size, 0.10))
     sx = img.sx_px * (1.0 + _ar1(rng, t.size, 0.05))
     sy = sy * _collapse_factor(rng, t.size, collapse_y, 0.4, 0.6)
+    sx_whole = sx
     sx = sx * _collapse_factor(rng, t.size, collapse_x, 0.2, 0.6)
-    x = img.x_px + rng.normal(0.0, 0.5, t.size)
+    x = img.x_px + rng.normal(0.0, 0.5, t.size) + COLLAPSE_SHIFT * 0.5 * (sx_whole - sx) * rng.normal(0.0, 1.0, t.size)
     y = img.y_px + rng.normal(0.0, 0.5, t.size)
     in_view = np.isfinite(img.sx_px) & (np.abs(img.x_px) < HALF_W_PX) & (np.abs(img.y_px) < HALF_H_PX) & (img.sx_px >= 8.0)
     est = MeasuredSizeEstimator(CAM_RAD, F_PX, config)
@@ -129,7 +136,7 @@ def _encounter_windows(rng, vertical_speed_mps: float, offset_at_cpa_m: float, c
         window.append((t[i], x[i], y[i], sx[i], sy[i]))
         if e is not None:
             f = e.fit
-            l3_t = abs(f.a3) / (max(f.sigma3, config.l3_sigma_floor) * math.sqrt(inv_sxx))
+            l3_t = abs(f.a3) / (max(f.sigma3, _SIGMA_FLOOR) * math.sqrt(inv_sxx))
             out.append((-t[i], e, l3_t, _plain_l3x_crossing(window, est.size_ratio.k, e, config)))
     return out
 
@@ -167,9 +174,10 @@ def test_descent_through_the_own_altitude_reads_as_crossing(offset_at_cpa_m):
 
 
 def test_descent_crossing_after_the_cpa_mostly_reads_as_crossing():
-    """Crossing 1 s after the CPA the intruder is 3-12 m above in these windows, and the
-    L3x slope's noise grows with the offset (S_x errors scale L3x): fewer windows pass the
-    significance test (docs/estimator.md gives the figure, about 80 %)."""
+    """Crossing 1 s after the CPA the intruder is 3-12 m above in these windows and its
+    crossing lies beyond the CPA, where the relative horizon and the slope's noise (the
+    relative height error grows with the offset) let fewer windows pass (docs/estimator.md
+    gives the figure, about 80 %)."""
     frac, _, n, _ = _fractions(3.0, -3.0)
     assert 0.7 <= frac, f"only {frac:.3f} of {n} windows read as crossings"
 
@@ -181,9 +189,9 @@ def test_climb_reads_as_crossing_too():
 
 def test_level_tracks_with_the_collapse_mode_read_as_parallel():
     """The rendered replica's collapse rates near the CPA (S_x 6 %, S_y 1 % of the frames):
-    frames whose S_x collapsed are left out of the L3x fit instead of making its slope (with
-    the former analytic fit's 13 % and 7 % this harness gives 5.3 %, the plain L3x rule 6.3 %;
-    docs/estimator.md)."""
+    collapsed sizes are left out of the fit and the height line carries no size, instead of
+    making its slope (1.8 %; the plain L3x rule 5.6 %; with the former analytic fit's 13 % and
+    7 %, 1.9 % against 6.3 %; docs/estimator.md)."""
     frac, _, n, plain = _fractions(0.0, 15.0, collapse_x=0.06, collapse_y=0.01)
     assert n > 300
     assert frac < 0.05, f"{frac:.3f} of {n} level windows near the CPA read as crossings (plain L3x rule {plain:.3f})"
@@ -191,13 +199,14 @@ def test_level_tracks_with_the_collapse_mode_read_as_parallel():
 
 def test_descent_with_the_collapse_mode_reads_as_crossing():
     """The descending crossing seen nearly edge-on: the rendered sensor's S_x collapses in 44 %
-    of the frames near the CPA, S_y in 31 %. The plain L3x fit loses most crossings (its slope
-    test fails on the jumps); fitting over the frames consistent in size keeps most, and where
-    fewer than four are left the L3 line over the vertical size's consistent frames decides.
-    With the lighter collapse of the former analytic fit (13 %, 7 %) 90 % remain (plain: 71 %)."""
+    of the frames near the CPA, S_y in 31 %, and the box centre moves with a lost wing. The
+    plain L3x fit loses most crossings (its slope test fails on the jumps, 22 %); the
+    projective fit keeps 87 %: the height line carries no size and the depth comes from the
+    bearings and the consistent sizes. With the lighter collapse of the former analytic fit
+    (13 %, 7 %) 94 % remain (plain: 64 %)."""
     frac, _, n, plain = _fractions(3.0, 0.0, collapse_x=0.45, collapse_y=0.30)
     assert n > 300
-    assert frac >= 0.7 and plain <= 0.35, f"{frac:.3f} of {n} crossing windows read as crossings (plain L3x rule {plain:.3f})"
+    assert frac >= 0.8 and plain <= 0.35, f"{frac:.3f} of {n} crossing windows read as crossings (plain L3x rule {plain:.3f})"
 
 
 def _oracle_window(vertical_speed_mps, offset_m, t_end_s=-2.0):
@@ -240,24 +249,75 @@ def test_a_collapse_setting_in_gradually_is_not_read_as_a_shrinking_image():
     assert not e.crossing
 
 
-def test_without_enough_consistent_horizontal_sizes_the_vertical_size_decides():
-    t, x, y, sx, sy = _oracle_window(3.0, 0.0)
-    y = y + np.random.default_rng(3).normal(0.0, 0.5, 7)  # residuals well above rounding
-    cfg = EstimatorConfig()
-    sx_c = sx * np.array([1.0, 0.5, 1.0, 0.3, 0.45, 0.5, 1.0])  # four frames lost
-    e = estimate(t, x, y, sx_c, sy, CAM_RAD, F_PX, cfg)
-    assert e.crossing
-    # Without the fallback the window has no usable size: parallel.
-    e_off = estimate(t, x, y, sx_c, sy, CAM_RAD, F_PX, EstimatorConfig(crossing_size_fallback=False))
-    assert not e_off.crossing and math.isnan(e_off.a3_t_stat)
-    # The tested line is L3 over all seven frames (S_y' is intact): its t statistic.
+def test_with_every_size_collapsed_the_bearings_decide():
+    """Four of seven S_x and four of seven S_y lost: no size has four consistent frames, so the
+    fit has the positions alone, whose shared depth still tells a descent through the own
+    altitude from a level track 15 m above."""
+    rng = np.random.default_rng(3)
+    sx_loss = np.array([1.0, 0.5, 1.0, 0.3, 0.45, 0.5, 1.0])
+    sy_loss = np.array([0.5, 1.0, 0.3, 1.0, 0.45, 1.0, 0.5])
+    for speed, offset, crossing in ((3.0, 0.0, True), (0.0, 15.0, False)):
+        t, x, y, sx, sy = _oracle_window(speed, offset)
+        x, y = x + rng.normal(0.0, 0.5, 7), y + rng.normal(0.0, 0.5, 7)  # residuals well above rounding
+        e = estimate(t, x, y, sx * sx_loss, sy * sy_loss, CAM_RAD, F_PX)
+        assert e.crossing is crossing, (speed, offset, e.a3_t_stat)
+
+
+def _projective_t(t, x, y, sx, sy, cfg: EstimatorConfig, size_rows: tuple[np.ndarray | None, np.ndarray | None]):
+    """The vertical rule's fit written out row by row and solved by numpy's least squares: the
+    height line's slope t statistic and its degrees of freedom (``size_rows``: the consistent
+    frames of S̄x and S̄y', or None for a size left out)."""
+    m = modified_image_parameters(x, y, sx, sy, F_PX)
     tau = t - t[-1]
-    l3_t = abs(e.fit.a3) / (max(e.fit.sigma3, cfg.l3_sigma_floor) / math.sqrt(((tau - tau.mean()) ** 2).sum()))
-    assert e.a3_t_stat == pytest.approx(l3_t, rel=1e-9)
-    # Neither size consistent on four frames: no usable size, no evidence of a crossing.
-    sy_c = sy * np.array([0.5, 1.0, 0.3, 1.0, 0.45, 1.0, 0.5])
-    e = estimate(t, x, y, sx_c, sy_c, CAM_RAD, F_PX, cfg)
-    assert not e.crossing and math.isnan(e.a3_t_stat)
+    rows, rhs = [], []
+    n_sizes = sum(r is not None for r in size_rows)
+    for i in range(t.size):
+        rows.append([1.0, tau[i], 0.0, 0.0, -tau[i] * m.x_bar_px[i]] + [0.0] * n_sizes)
+        rhs.append(m.x_bar_px[i])
+        rows[-1] = [v / cfg.crossing_centroid_x_sigma_px for v in rows[-1]]
+        rhs[-1] /= cfg.crossing_centroid_x_sigma_px
+        rows.append([0.0, 0.0, 1.0, tau[i], -tau[i] * m.y_bar_px[i]] + [0.0] * n_sizes)
+        rhs.append(m.y_bar_px[i])
+        rows[-1] = [v / cfg.crossing_centroid_y_sigma_px for v in rows[-1]]
+        rhs[-1] /= cfg.crossing_centroid_y_sigma_px
+    col = 5
+    for size, frames in zip((m.sx_bar_px, m.sy_bar_px), size_rows):
+        if frames is None:
+            continue
+        for i in frames:
+            row = [0.0] * (5 + n_sizes)
+            row[4], row[col] = -tau[i] * size[i], 1.0
+            wgt = 1.0 / (cfg.crossing_size_sigma * size[i])
+            rows.append([v * wgt for v in row])
+            rhs.append(size[i] * wgt)
+        col += 1
+    a, b = np.array(rows), np.array(rhs)
+    sol, *_ = np.linalg.lstsq(a, b, rcond=None)
+    res = b - a @ sol
+    dof = a.shape[0] - a.shape[1]
+    cov = (res @ res / dof) * np.linalg.inv(a.T @ a)
+    return abs(sol[3]) / math.sqrt(cov[3, 3]), dof
+
+
+def test_the_t_statistic_is_that_of_the_projective_fit():
+    """The batched normal-equation solve equals numpy's least squares on the rows written out,
+    with both sizes in the fit, with S_x left out (four frames lost), and with neither."""
+    from estimator.core import t_critical
+
+    cfg = EstimatorConfig()
+    rng = np.random.default_rng(5)
+    t, x, y, sx, sy = _oracle_window(3.0, 1.0)
+    x, y = x + rng.normal(0.0, 0.5, 7), y + rng.normal(0.0, 0.5, 7)
+    sx, sy = sx * (1.0 + rng.normal(0.0, 0.03, 7)), sy * (1.0 + rng.normal(0.0, 0.03, 7))
+    everything = np.arange(7)
+    sx_loss = np.array([1.0, 0.5, 1.0, 0.3, 0.45, 0.5, 1.0])
+    sy_loss = np.array([0.5, 1.0, 0.3, 1.0, 0.45, 1.0, 0.5])
+    for sx_c, sy_c, size_rows in ((sx, sy, (everything, everything)), (sx * sx_loss, sy, (None, everything)),
+                                  (sx * sx_loss, sy * sy_loss, (None, None))):
+        e = estimate(t, x, y, sx_c, sy_c, CAM_RAD, F_PX, cfg)
+        t_ref, dof = _projective_t(t, x, y, sx_c, sy_c, cfg, size_rows)
+        assert e.a3_t_stat == pytest.approx(t_ref, rel=1e-7)
+        assert e.crossing == (t_ref >= t_critical(cfg.crossing_t_stat_min, cfg.window_frames - 2, dof))
 
 
 def test_batch_equals_single_windows_with_collapses():
@@ -270,7 +330,7 @@ def test_batch_equals_single_windows_with_collapses():
         rows.append((t + 100.0 * i, x + rng.normal(0.0, 0.5, 7), y + rng.normal(0.0, 0.5, 7), sx, sy))
     t, x, y, sx, sy = (np.array(c) for c in zip(*rows))
     batch = estimate_batch(t, x, y, sx, sy, CAM_RAD, F_PX)
-    assert 0 < batch.crossing.sum() < len(batch) and np.isnan(batch.a3_t_stat).any()
+    assert 0 < batch.crossing.sum() < len(batch) and np.isfinite(batch.a3_t_stat).all()
     for i in range(len(batch)):
         single = estimate(t[i], x[i], y[i], sx[i], sy[i], CAM_RAD, F_PX)
         np.testing.assert_equal(dataclasses.asdict(single), dataclasses.asdict(batch.item(i)))
