@@ -565,10 +565,6 @@ def _t_critical_table(t_min: float, w: int) -> np.ndarray:
     return table
 
 
-#: Unknowns of the vertical rule's fit: px, qx, py, qy, r, and the two sizes' S̄0.
-_VT_UNKNOWNS = 7
-
-
 def _vertical_test(tau, m: ModifiedImageParameters, cfg: EstimatorConfig) -> dict:
     """The vertical rule's slope test of (n, w) windows (EstimatorConfig, docs/estimator.md):
     one weighted least-squares fit per window of the rows ``x̄ (1 + r tau) = px + qx tau``
@@ -577,50 +573,72 @@ def _vertical_test(tau, m: ModifiedImageParameters, cfg: EstimatorConfig) -> dic
     ``crossing_min_frames`` consistent frames, ``S̄ (1 + r tau) = S̄0`` over those frames
     (divided by ``crossing_size_sigma S̄``). Returns (n,) arrays: the height line's slope
     ``a = qy`` and value ``c = py`` at tau = 0, the slope's t statistic ``t`` and the
-    critical value ``t_crit`` at the fit's degrees of freedom."""
+    critical value ``t_crit`` at the fit's degrees of freedom.
+
+    The nuisance unknowns (px, qx; each size's S̄0) enter one block of rows each, so they are
+    projected out of their block (the Schur complement of the normal equations): a block's
+    residual at depth r is ``h + r g`` (``h``, ``g`` its right-hand side and depth column with
+    the nuisance projected out), and the solve is the 3 x 3 system of (py, qy, r): the full
+    fit's solution and its (py, qy, r) covariance block exactly. Every sum comes from the
+    Gram matrices of a few vectors per window (one ``einsum`` each)."""
     n, w = tau.shape
-    wx = 1.0 / cfg.crossing_centroid_x_sigma_px
-    wy = 1.0 / cfg.crossing_centroid_y_sigma_px
+    wx2 = cfg.crossing_centroid_x_sigma_px ** -2.0
+    wy2 = cfg.crossing_centroid_y_sigma_px ** -2.0
+    ws2 = cfg.crossing_size_sigma ** -2.0
     xb, yb = m.x_bar_px, m.y_bar_px
-    a_mat = np.zeros((n, 4 * w, _VT_UNKNOWNS))
-    b = np.zeros((n, 4 * w))
-    a_mat[:, :w, 0] = wx
-    a_mat[:, :w, 1] = tau * wx
-    a_mat[:, :w, 4] = -tau * xb * wx
-    b[:, :w] = xb * wx
-    a_mat[:, w : 2 * w, 2] = wy
-    a_mat[:, w : 2 * w, 3] = tau * wy
-    a_mat[:, w : 2 * w, 4] = -tau * yb * wy
-    b[:, w : 2 * w] = yb * wy
+    # Gram matrix of (1, tau, x̄, tau x̄, ȳ, tau ȳ) per window.
+    v = np.stack((np.ones_like(tau), tau, xb, tau * xb, yb, tau * yb), axis=1)
+    gm = np.einsum("nkw,nlw->nkl", v, v)
+    s1, st, stt = gm[:, 0, 0], gm[:, 0, 1], gm[:, 1, 1]
+    # x block: (px, qx) projected out, (P u).(P v) = u.v - [u.1, u.tau] G11^-1 [v.1, v.tau].
+    det11 = s1 * stt - st * st
+
+    def proj(i, j):
+        ui0, ui1, uj0, uj1 = gm[:, i, 0], gm[:, i, 1], gm[:, j, 0], gm[:, j, 1]
+        return gm[:, i, j] - (ui0 * (stt * uj0 - st * uj1) + ui1 * (s1 * uj1 - st * uj0)) / det11
+
+    # Block residual h + r g with h = P x̄, g = P(tau x̄) (the depth column is -tau x̄).
+    n_rr = wx2 * proj(3, 3)
+    n_rh = wx2 * proj(3, 2)
+    rss0, rss1 = wx2 * proj(2, 2), wx2 * proj(3, 2)  # h.h, g.h; g.g is n_rr's term
+    rss2 = n_rr.copy()
     rows = np.full(n, 2 * w)
     unknowns = np.full(n, 5)
-    absent = []
     with np.errstate(divide="ignore", invalid="ignore"):
-        for j, size in enumerate((m.sx_bar_px, m.sy_bar_px)):
+        for size in (m.sx_bar_px, m.sy_bar_px):
             mask, cnt = _consistent_frames(tau, 1.0 / size, cfg.crossing_size_tolerance)
             used = cnt >= cfg.crossing_min_frames
-            ws = np.where(mask & used[:, None], 1.0 / cfg.crossing_size_sigma, 0.0)
-            sl = slice((2 + j) * w, (3 + j) * w)
-            # S̄ = S̄0 - r tau S̄, divided by sigma S̄: 1/sigma = S̄0 / (sigma S̄) - r tau / sigma.
-            a_mat[:, sl, 4] = -tau * ws
-            a_mat[:, sl, 5 + j] = ws / size
-            b[:, sl] = ws
+            keep = (mask & used[:, None]).astype(float)
+            # S̄ = S̄0 - r tau S̄ over sigma S̄: 1 = S̄0 / S̄ - r tau on the kept rows; S̄0's
+            # column a = 1/S̄ projected out: h = P_a 1, g = P_a tau (residual h + r g).
+            u = np.stack((keep / size, keep, keep * tau), axis=1)
+            gs = np.einsum("nkw,nlw->nkl", u, u)
+            aa = np.where(used, gs[:, 0, 0], 1.0)
+            hh = gs[:, 1, 1] - gs[:, 0, 1] ** 2 / aa
+            gh = gs[:, 2, 1] - gs[:, 0, 2] * gs[:, 0, 1] / aa
+            gg = gs[:, 2, 2] - gs[:, 0, 2] ** 2 / aa
+            n_rr = n_rr + ws2 * gg
+            n_rh = n_rh + ws2 * gh
+            rss0, rss1, rss2 = rss0 + ws2 * hh, rss1 + ws2 * gh, rss2 + ws2 * gg
             rows = rows + np.where(used, cnt, 0)
             unknowns = unknowns + used
-            absent.append(~used)
-    normal = np.einsum("nri,nrj->nij", a_mat, a_mat)
-    rhs = np.einsum("nri,nr->ni", a_mat, b)
-    for j, out in enumerate(absent):
-        normal[out, 5 + j, 5 + j] = 1.0  # a size left out: its unknown is 0, its column empty
-    # Equilibrate the columns (the depth column carries x̄ tau, hundreds of times the others).
-    d = 1.0 / np.sqrt(np.einsum("nii->ni", normal))
-    inv = np.linalg.inv(normal * d[:, :, None] * d[:, None, :]) * d[:, :, None] * d[:, None, :]
-    sol = np.einsum("nij,nj->ni", inv, rhs)
-    res = b - np.einsum("nri,ni->nr", a_mat, sol)
+    # y block with (py, qy, r): columns 1, tau, -tau ȳ; right-hand side ȳ.
+    normal = np.empty((n, 3, 3))
+    normal[:, 0, 0], normal[:, 0, 1], normal[:, 0, 2] = wy2 * s1, wy2 * st, -wy2 * gm[:, 0, 5]
+    normal[:, 1, 1], normal[:, 1, 2] = wy2 * stt, -wy2 * gm[:, 1, 5]
+    normal[:, 2, 2] = wy2 * gm[:, 5, 5] + n_rr
+    normal[:, 1, 0], normal[:, 2, 0], normal[:, 2, 1] = normal[:, 0, 1], normal[:, 0, 2], normal[:, 1, 2]
+    # The blocks' depth column is -g: their right-hand side term is -g.h.
+    rhs = np.stack((wy2 * gm[:, 0, 4], wy2 * gm[:, 1, 4], -wy2 * gm[:, 5, 4] - n_rh), axis=1)
+    inv = np.linalg.inv(normal)
+    py, qy, r = np.einsum("nij,nj->ni", inv, rhs).T
+    # y residual ȳ - py - qy tau + r tau ȳ = c . (1, tau, ȳ, tau ȳ) with c = (-py, -qy, 1, r).
+    c = np.stack((-py, -qy, np.ones(n), r), axis=1)
+    gy = gm[:, [0, 1, 4, 5]][:, :, [0, 1, 4, 5]]
+    rss = wy2 * np.einsum("ni,nij,nj->n", c, gy, c) + rss0 + 2.0 * r * rss1 + r * r * rss2
     dof = rows - unknowns
-    scale = np.maximum(np.sqrt(np.einsum("nr,nr->n", res, res) / dof), cfg.crossing_residual_floor)
-    qy, py = sol[:, 3], sol[:, 2]
-    t = np.abs(qy) / (scale * np.sqrt(inv[:, 3, 3]))
+    scale = np.maximum(np.sqrt(np.maximum(rss, 0.0) / dof), cfg.crossing_residual_floor)
+    t = np.abs(qy) / (scale * np.sqrt(inv[:, 1, 1]))
     crit = _t_critical_table(float(cfg.crossing_t_stat_min), w)[dof]
     return {"a": qy, "c": py, "t": t, "t_crit": crit}
 
