@@ -361,9 +361,10 @@ def test_flown_level_replica_and_descending_crossing():
     """JSBSim-flown encounters (turbulence, navigation errors) through the idealised analytic
     camera (no size collapse, 3 % size noise; docs/analytic_sensor.md): the replica close set's
     level tracks read as parallel, the descending intruder of scenarios/descending_crossing.toml
-    as crossing. The rule's own behaviour on flown relative motion; with the shipped fit of the
-    physical camera, whose S_x collapses as the rendered detector's does, it misses these
-    targets (docs/estimator.md gives the 40-run figures of both)."""
+    as crossing. The rule's own behaviour on flown relative motion (0.036 of 223 level windows,
+    0.958 of 165 crossing ones); the shipped fit of the physical camera, whose S_x collapses as
+    the rendered detector's does, detects few of the crossing's encounters in 12 runs
+    (docs/estimator.md gives the 40-run figures of both sensors)."""
     level, n_level = _flown_fraction("paper_replica_close", 12, model_file="ideal")
     crossing, n_crossing = _flown_fraction("descending_crossing", 12, model_file="ideal")
     assert n_level > 150 and n_crossing > 120
