@@ -622,23 +622,31 @@ def _vertical_test(tau, m: ModifiedImageParameters, cfg: EstimatorConfig) -> dic
             rss0, rss1, rss2 = rss0 + ws2 * hh, rss1 + ws2 * gh, rss2 + ws2 * gg
             rows = rows + np.where(used, cnt, 0)
             unknowns = unknowns + used
-    # y block with (py, qy, r): columns 1, tau, -tau ȳ; right-hand side ȳ.
-    normal = np.empty((n, 3, 3))
-    normal[:, 0, 0], normal[:, 0, 1], normal[:, 0, 2] = wy2 * s1, wy2 * st, -wy2 * gm[:, 0, 5]
-    normal[:, 1, 1], normal[:, 1, 2] = wy2 * stt, -wy2 * gm[:, 1, 5]
-    normal[:, 2, 2] = wy2 * gm[:, 5, 5] + n_rr
-    normal[:, 1, 0], normal[:, 2, 0], normal[:, 2, 1] = normal[:, 0, 1], normal[:, 0, 2], normal[:, 1, 2]
-    # The blocks' depth column is -g: their right-hand side term is -g.h.
-    rhs = np.stack((wy2 * gm[:, 0, 4], wy2 * gm[:, 1, 4], -wy2 * gm[:, 5, 4] - n_rh), axis=1)
-    inv = np.linalg.inv(normal)
-    py, qy, r = np.einsum("nij,nj->ni", inv, rhs).T
+    # y block with (py, qy, r): columns 1, tau, -tau ȳ; right-hand side ȳ. The symmetric
+    # 3 x 3 normal matrix [[a, b, c], [b, d, e], [c, e, f]] is equilibrated (unit diagonal:
+    # the depth's column carries tau ȳ, hundreds of times the others) and solved by its
+    # cofactors: a window whose depth the rows leave undetermined (an image that does not
+    # move, no consistent size) has det = 0 and gives NaN, not an exception for the batch.
+    with np.errstate(divide="ignore", invalid="ignore"):
+        da, dd, df = 1.0 / np.sqrt(wy2 * s1), 1.0 / np.sqrt(wy2 * stt), 1.0 / np.sqrt(wy2 * gm[:, 5, 5] + n_rr)
+        b, c, e = wy2 * st * da * dd, -wy2 * gm[:, 0, 5] * da * df, -wy2 * gm[:, 1, 5] * dd * df
+        # The blocks' depth column is -g: their right-hand side term is -g.h.
+        r0, r1, r2 = wy2 * gm[:, 0, 4] * da, wy2 * gm[:, 1, 4] * dd, (-wy2 * gm[:, 5, 4] - n_rh) * df
+        c00, c01, c02 = 1.0 - e * e, c * e - b, b * e - c
+        c11, c12, c22 = 1.0 - c * c, b * c - e, 1.0 - b * b
+        inv_det = 1.0 / (c00 + b * c01 + c * c02)
+        py = (c00 * r0 + c01 * r1 + c02 * r2) * inv_det * da
+        qy = (c01 * r0 + c11 * r1 + c12 * r2) * inv_det * dd
+        r = (c02 * r0 + c12 * r1 + c22 * r2) * inv_det * df
+        var_qy = c11 * inv_det * dd * dd
     # y residual ȳ - py - qy tau + r tau ȳ = c . (1, tau, ȳ, tau ȳ) with c = (-py, -qy, 1, r).
-    c = np.stack((-py, -qy, np.ones(n), r), axis=1)
+    cv = np.stack((-py, -qy, np.ones(n), r), axis=1)
     gy = gm[:, [0, 1, 4, 5]][:, :, [0, 1, 4, 5]]
-    rss = wy2 * np.einsum("ni,nij,nj->n", c, gy, c) + rss0 + 2.0 * r * rss1 + r * r * rss2
+    rss = wy2 * np.einsum("ni,nij,nj->n", cv, gy, cv) + rss0 + 2.0 * r * rss1 + r * r * rss2
     dof = rows - unknowns
-    scale = np.maximum(np.sqrt(np.maximum(rss, 0.0) / dof), cfg.crossing_residual_floor)
-    t = np.abs(qy) / (scale * np.sqrt(inv[:, 1, 1]))
+    with np.errstate(invalid="ignore"):
+        scale = np.maximum(np.sqrt(np.maximum(rss, 0.0) / dof), cfg.crossing_residual_floor)
+        t = np.abs(qy) / (scale * np.sqrt(var_qy))
     crit = _t_critical_table(float(cfg.crossing_t_stat_min), w)[dof]
     return {"a": qy, "c": py, "t": t, "t_crit": crit}
 

@@ -263,6 +263,20 @@ def test_with_every_size_collapsed_the_bearings_decide():
         assert e.crossing is crossing, (speed, offset, e.a3_t_stat)
 
 
+def test_a_window_that_leaves_the_depth_undetermined_reads_parallel():
+    """An image that stays on the optical axis and no size with four consistent frames: the
+    fit's normal matrix is singular. The window reads as parallel with a NaN t statistic, in a
+    batch beside an ordinary window too (no exception for the whole batch)."""
+    t = 10.0 + np.arange(7) / FPS
+    sizes = np.array([10.0, 5.0, 2.5, 10.0, 5.0, 2.5, 10.0])  # three frames per line at most
+    e = estimate(t, np.zeros(7), np.zeros(7), sizes, sizes, CAM_RAD, F_PX)
+    assert not e.crossing and math.isnan(e.a3_t_stat)
+    t2, x2, y2, sx2, sy2 = _oracle_window(3.0, 0.0)
+    batch = estimate_batch(np.stack((t, t2)), np.stack((np.zeros(7), x2)), np.stack((np.zeros(7), y2)),
+                           np.stack((sizes, sx2)), np.stack((sizes, sy2)), CAM_RAD, F_PX)
+    assert not batch.crossing[0] and math.isnan(batch.a3_t_stat[0]) and batch.crossing[1]
+
+
 def _projective_t(t, x, y, sx, sy, cfg: EstimatorConfig, size_rows: tuple[np.ndarray | None, np.ndarray | None]):
     """The vertical rule's fit written out row by row and solved by numpy's least squares: the
     height line's slope t statistic and its degrees of freedom (``size_rows``: the consistent
