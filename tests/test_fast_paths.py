@@ -367,3 +367,23 @@ def test_sky_and_face_luminance_fast_paths_are_the_plain_formulas():
             ref = albedo * (light.direct_normal_klx * np.clip(dirs @ sun_direction_ned(cfg), 0.0, None) + light.diffuse_horizontal_klx * 0.5 * (1.0 - dirs[:, 2])
                             + cfg.ground_albedo * light.global_horizontal_klx * 0.5 * (1.0 + dirs[:, 2])) / math.pi
             assert np.array_equal(face_luminance_kcd(cfg, light, dirs, albedo), ref)
+
+
+def test_frame_record_from_fields_is_the_dataclass_init():
+    from sim.records import FRAME_COLUMNS, FrameRecord
+
+    rng = np.random.default_rng(5)
+    required = dict(t_s=1.5, camera="left", detected=True, n_detections=2, tracked=False)
+    optional = [c for c in FRAME_COLUMNS if c not in required]
+    for k in range(20):
+        row = dict(required)
+        for c in rng.choice(optional, size=int(rng.integers(0, len(optional))), replace=False):
+            row[str(c)] = float(rng.normal()) if k % 2 else None
+        a, b = FrameRecord(**row), FrameRecord.from_fields(row)
+        assert a == b and list(vars(a).items()) == list(vars(b).items()) and hash(a) == hash(b)
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            b.t_s = 2.0
+    with pytest.raises(TypeError, match="unknown"):
+        FrameRecord.from_fields({**required, "no_such_column": 1.0})
+    with pytest.raises(TypeError, match="missing"):
+        FrameRecord.from_fields({"t_s": 1.0})
