@@ -58,17 +58,17 @@ def instantaneous_truth(
     vv = float(rel_v @ rel_v)
     tau = -float(rel_p @ rel_v) / vv if vv > 1e-12 else 0.0
     p_cpa = rel_p + tau * rel_v
-    cpa_h_m = math.hypot(p_cpa[0], p_cpa[2])
+    px, py, pz = p_cpa.tolist()  # the components as floats, once
     return Truth(
         t_s=float(t_s),
         range_m=math.sqrt(float(rel_p @ rel_p)),  # = np.linalg.norm (sqrt of the dot product)
         ttcpa_s=tau,
-        cpa_h=cpa_h_m / span_m,
-        cpa_v=float(p_cpa[1]) / span_m,
-        cpa_v_h=float(p_cpa[1]) / height_m,
-        beta_cpa_rad=float(wrap_pi(math.atan2(p_cpa[0], p_cpa[2]))),
+        cpa_h=math.hypot(px, pz) / span_m,
+        cpa_v=py / span_m,
+        cpa_v_h=py / height_m,
+        beta_cpa_rad=float(wrap_pi(math.atan2(px, pz))),
         cpa_distance_m=math.sqrt(float(p_cpa @ p_cpa)),
-        rel_pos_traj_m=(float(rel_p[0]), float(rel_p[1]), float(rel_p[2])),
+        rel_pos_traj_m=tuple(rel_p.tolist()),
     )
 
 

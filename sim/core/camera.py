@@ -516,10 +516,11 @@ class SilhouetteProjector:
             # All cameras in one product: (N, 3) @ (3, 3k), the same per-camera values.
             p_cam = (rel @ np.concatenate(rots, axis=1)).reshape(len(rel), k, 3)
             z = p_cam[:, :, 2]
-            behind = (z <= 1e-6).any(axis=0).tolist()
+            # The reductions as the ufuncs' own reduce (what .any / .min / .max call).
+            behind = np.logical_or.reduce(z <= 1e-6, axis=0).tolist()
             if not any(behind):
                 xy = self._shared_focal * (p_cam[:, :, :2] / z[:, :, None])
-                lo, hi = xy.min(axis=0).tolist(), xy.max(axis=0).tolist()
+                lo, hi = np.minimum.reduce(xy, axis=0).tolist(), np.maximum.reduce(xy, axis=0).tolist()
                 return {n: self._box(n, lo[i], hi[i], rng_m) for i, n in enumerate(names)}
             # A camera with the intruder (partly) behind it: the others' boxes from the same product.
             out = {}
@@ -529,7 +530,7 @@ class SilhouetteProjector:
                     out[n] = SilhouetteBox(nan, nan, nan, nan, nan, nan, nan, nan, rng_m, False, False)
                     continue
                 xy = self._shared_focal * (p_cam[:, i, :2] / z[:, i, None])
-                out[n] = self._box(n, xy.min(axis=0).tolist(), xy.max(axis=0).tolist(), rng_m)
+                out[n] = self._box(n, np.minimum.reduce(xy, axis=0).tolist(), np.maximum.reduce(xy, axis=0).tolist(), rng_m)
             return out
         out = {}
         for n, rot in zip(names, rots):

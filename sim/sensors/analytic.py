@@ -475,6 +475,9 @@ class AnalyticSensor:
         model.validate()
         self.model = model
         self.cameras = tuple(n for n in rig.cameras if cameras is None or n in cameras)
+        # The rig's camera configs, looked up once (CameraRig.cameras builds its key and a new
+        # dict on every call, and observe asks per camera per frame).
+        self._camera_cfg = {n: c for n, c in rig.cameras.items() if n in self.cameras}
         #: sim.sensors.appearance.IntruderAppearance for the contrast and view angle when the
         #: perception stage's truth does not carry them.
         self.appearance = appearance
@@ -589,7 +592,7 @@ class AnalyticSensor:
             contrast, view = truth.contrast, truth.view_elev_deg
         out = {}
         for name in self.cameras:
-            cam = self.rig.cameras[name]
+            cam = self._camera_cfg[name]
             box = boxes[name] if boxes is not None else silhouette_box(own, intruder, self.vertices, cam)
             # Draw every random number every frame so streams do not shift with visibility.
             last = self._last_t.get(name)
