@@ -131,12 +131,10 @@ class FrameRecord:
         ``object.__setattr__`` per field (a frame makes two records of 57 fields): the
         defaults updated with ``values`` become the record's attributes, in field order. The
         same checks: a ``TypeError`` for an unknown field or a missing required one."""
-        unknown = values.keys() - _FRAME_FIELD_SET
-        if unknown:
-            raise TypeError(f"FrameRecord: unknown fields {sorted(unknown)}")
-        missing = _FRAME_REQUIRED - values.keys()
-        if missing:
-            raise TypeError(f"FrameRecord: missing required fields {sorted(missing)}")
+        if not _FRAME_FIELD_SET.issuperset(values):
+            raise TypeError(f"FrameRecord: unknown fields {sorted(values.keys() - _FRAME_FIELD_SET)}")
+        if not values.keys() >= _FRAME_REQUIRED:
+            raise TypeError(f"FrameRecord: missing required fields {sorted(_FRAME_REQUIRED - values.keys())}")
         attrs = dict(_FRAME_DEFAULTS)
         attrs.update(values)
         rec = object.__new__(cls)
