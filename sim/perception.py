@@ -22,6 +22,7 @@ import numpy as np
 from estimator import DecisionRule
 
 from sim.core.camera import SilhouetteProjector, distance_above_visible_horizon_px
+from sim.records import FrameRecord, finite_or_nan
 from sim.sensors.base import SensorFrame, TruthView
 from sim.truth import Truth, instantaneous_truth
 
@@ -372,8 +373,7 @@ def build_perception(scenario, kind: str, streams: Mapping[str, np.random.SeedSe
 def frame_records(step: PerceptionStep, *, k_true: float, decided: bool, avoid_phase: str, own: "AircraftState", bank_cmd_rad: float) -> list:
     """The per-frame log rows (:class:`sim.records.FrameRecord`) of one perception step, one
     per processed camera. ``decided``: a decision was in effect before this frame."""
-    from sim.records import FrameRecord, finite_or_nan as _f
-
+    _f = finite_or_nan
     truth = step.truth
     state = "decided" if (decided or step.decision is not None) else "pending"
     out = []

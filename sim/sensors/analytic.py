@@ -478,6 +478,12 @@ class AnalyticSensor:
         # The rig's camera configs, looked up once (CameraRig.cameras builds its key and a new
         # dict on every call, and observe asks per camera per frame).
         self._camera_cfg = {n: c for n, c in rig.cameras.items() if n in self.cameras}
+        # What observe calls, imported once here instead of on every frame.
+        from detector.base import Detection, FrameDetections
+
+        from sim.core.camera import distance_above_visible_horizon_px, silhouette_box
+
+        self._observe_imports = (Detection, FrameDetections, distance_above_visible_horizon_px, silhouette_box)
         #: sim.sensors.appearance.IntruderAppearance for the contrast and view angle when the
         #: perception stage's truth does not carry them.
         self.appearance = appearance
@@ -579,10 +585,7 @@ class AnalyticSensor:
         or the truth."""
         import time
 
-        from detector.base import Detection, FrameDetections
-
-        from sim.core.camera import distance_above_visible_horizon_px, silhouette_box
-
+        Detection, FrameDetections, distance_above_visible_horizon_px, silhouette_box = self._observe_imports
         t0 = time.perf_counter()
         boxes = truth.boxes if truth is not None else None
         above_horizon_px = truth.above_horizon_px if truth is not None else None

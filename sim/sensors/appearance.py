@@ -95,11 +95,14 @@ class IntruderAppearance:
         self.normals_body, self.areas, albedo = airframe_faces(aircraft)
         self.albedo = albedo * scene.intruder_albedo_scale
         self._uniform = scene.intruder_shading == "uniform"
+        # The renderer's scene models, imported here once (lazily: not at module import).
+        from sim.sensors.render.scene import face_luminance_kcd, haze_transmittance, sky_luminance_kcd
+
+        self._scene_models = (face_luminance_kcd, haze_transmittance, sky_luminance_kcd)
 
     def contrast(self, own_pos_ned_m, intruder_pos_ned_m, intruder_euler_rad) -> float:
         """Weber contrast of the intruder against the clear sky in the line of sight."""
-        from sim.sensors.render.scene import face_luminance_kcd, haze_transmittance, sky_luminance_kcd
-
+        face_luminance_kcd, haze_transmittance, sky_luminance_kcd = self._scene_models
         cfg = self.scene
         los = np.asarray(intruder_pos_ned_m, float) - np.asarray(own_pos_ned_m, float)
         dist = float(math.sqrt(los @ los))
