@@ -64,7 +64,8 @@ class Track:
 
 
 def _flatten(detections) -> list[Detection]:
-    items = detections.values() if isinstance(detections, Mapping) else detections
+    # dict first: isinstance against typing.Mapping goes through the ABC machinery (~1.5 us a frame).
+    items = detections.values() if isinstance(detections, dict) or isinstance(detections, Mapping) else detections
     out: list[Detection] = []
     for it in items:
         if isinstance(it, FrameDetections):

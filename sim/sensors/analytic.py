@@ -569,12 +569,10 @@ class AnalyticSensor:
                 if len(self._coef) > 256:
                     self._coef.clear()
                 self._coef[dt] = coef
-            e = eps.tolist()
-            for kk, (r, q) in enumerate(coef):
-                z[kk] = r * z[kk] + q * e[kk]
+            z = [r * zk + q * ek for (r, q), zk, ek in zip(coef, z, eps.tolist())]
         self._latent[name] = z
         self._last_t[name] = t_s
-        return [a * z[k] + b * z[k + n] for k, (_, a, _, b) in enumerate(self._lat)]
+        return [a * zf + b * zs for (_, a, _, b), zf, zs in zip(self._lat, z, z[n:])]
 
     def observe(self, t_s: float, own, intruder, rng: np.random.Generator, truth=None) -> SensorFrame:
         """The detections of one capture instant (the :class:`sim.sensors.base.Sensor`
