@@ -428,7 +428,7 @@ def _fit_lines(t, x, y, sx, sy, f, cfg: EstimatorConfig):
     """The laws' least-squares lines of (n, w) windows and the vertical rule's test:
     ``(t_ref, a, c, sigma, mean, vt)``, ``t_ref`` (n,), the others (3n,) with rows L1 (first
     n), L2, L3, and ``vt`` the :func:`_vertical_test` of the windows."""
-    n, w = t.shape
+    w = t.shape[1]
     m = modified_image_parameters(x, y, sx, sy, f[:, None])
     l1, l2, l3 = _laws(m)
 
@@ -597,11 +597,12 @@ def _vertical_test(tau, m: ModifiedImageParameters, cfg: EstimatorConfig) -> dic
         ui0, ui1, uj0, uj1 = gm[:, i, 0], gm[:, i, 1], gm[:, j, 0], gm[:, j, 1]
         return gm[:, i, j] - (ui0 * (stt * uj0 - st * uj1) + ui1 * (s1 * uj1 - st * uj0)) / det11
 
-    # Block residual h + r g with h = P x̄, g = P(tau x̄) (the depth column is -tau x̄).
+    # Block residual h + r g with h = P x̄, g = P(tau x̄) (the depth column is -tau x̄): each
+    # block adds g.g to the depth's normal term n_rr, g.h to n_rh, h.h to rss_h; its residual
+    # sum of squares at depth r is h.h + 2 r g.h + r^2 g.g.
     n_rr = wx2 * proj(3, 3)
     n_rh = wx2 * proj(3, 2)
-    rss0, rss1 = wx2 * proj(2, 2), wx2 * proj(3, 2)  # h.h, g.h; g.g is n_rr's term
-    rss2 = n_rr.copy()
+    rss_h = wx2 * proj(2, 2)
     rows = np.full(n, 2 * w)
     unknowns = np.full(n, 5)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -619,7 +620,7 @@ def _vertical_test(tau, m: ModifiedImageParameters, cfg: EstimatorConfig) -> dic
             gg = gs[:, 2, 2] - gs[:, 0, 2] ** 2 / aa
             n_rr = n_rr + ws2 * gg
             n_rh = n_rh + ws2 * gh
-            rss0, rss1, rss2 = rss0 + ws2 * hh, rss1 + ws2 * gh, rss2 + ws2 * gg
+            rss_h = rss_h + ws2 * hh
             rows = rows + np.where(used, cnt, 0)
             unknowns = unknowns + used
     # y block with (py, qy, r): columns 1, tau, -tau ȳ; right-hand side ȳ. The symmetric
@@ -642,7 +643,7 @@ def _vertical_test(tau, m: ModifiedImageParameters, cfg: EstimatorConfig) -> dic
     # y residual ȳ - py - qy tau + r tau ȳ = c . (1, tau, ȳ, tau ȳ) with c = (-py, -qy, 1, r).
     cv = np.stack((-py, -qy, np.ones(n), r), axis=1)
     gy = gm[:, [0, 1, 4, 5]][:, :, [0, 1, 4, 5]]
-    rss = wy2 * np.einsum("ni,nij,nj->n", cv, gy, cv) + rss0 + 2.0 * r * rss1 + r * r * rss2
+    rss = wy2 * np.einsum("ni,nij,nj->n", cv, gy, cv) + rss_h + 2.0 * r * n_rh + r * r * n_rr
     dof = rows - unknowns
     with np.errstate(invalid="ignore"):
         scale = np.maximum(np.sqrt(np.maximum(rss, 0.0) / dof), cfg.crossing_residual_floor)
