@@ -61,6 +61,11 @@ def _compiled():
                 out[r, c] = np.uint8(x)
 
     @nb.njit(inline="always")
+    def _row_terms(hm, r):
+        """The homography's terms of image row r (the column-independent part of hm @ (c, r, 1))."""
+        return hm[0, 1] * r + hm[0, 2], hm[1, 1] * r + hm[1, 2], hm[2, 1] * r + hm[2, 2]
+
+    @nb.njit(inline="always")
     def _bilinear(key, hm, x0, y0, z0, c):
         """The key's bilinear sample at hm @ (c, r, 1), with the row's terms x0, y0, z0."""
         iz = 1.0 / (z0 + hm[2, 0] * c)
@@ -82,9 +87,7 @@ def _compiled():
     def _compose(lower, key, hm, fill, fill_rows, out):
         h, w = lower.shape
         for r in range(h):
-            x0 = hm[0, 1] * r + hm[0, 2]
-            y0 = hm[1, 1] * r + hm[1, 2]
-            z0 = hm[2, 1] * r + hm[2, 2]
+            x0, y0, z0 = _row_terms(hm, r)
             for c in range(w):
                 v = lower[r, c]
                 if v != 0:
@@ -98,9 +101,7 @@ def _compiled():
     def _fill(key, hm, out):
         rows, w = out.shape
         for r in range(rows):
-            x0 = hm[0, 1] * r + hm[0, 2]
-            y0 = hm[1, 1] * r + hm[1, 2]
-            z0 = hm[2, 1] * r + hm[2, 2]
+            x0, y0, z0 = _row_terms(hm, r)
             for c in range(w):
                 out[r, c] = _bilinear(key, hm, x0, y0, z0, c)
 
