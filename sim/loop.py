@@ -183,14 +183,12 @@ def run_encounter(
                     progress.update(round(t - last_progress_t, 6))
                 break
             # Fly on to the next tick with something to do (control, capture, check, log): the
-            # ticks in between only step the flight, in one call.
-            if progress is not None:
-                nxt = tick + 1
-            else:
-                nxt = min(n_ticks, tick - tick % ctl_period + ctl_period, tick - tick % log_period + log_period,
-                          tick - tick % check_period + check_period)
-                if pipeline is not None:
-                    nxt = min(nxt, next_capture)
+            # ticks in between only step the flight, in one call. (Progress is reported from the
+            # visited ticks, at most a control period apart.)
+            nxt = min(n_ticks, tick - tick % ctl_period + ctl_period, tick - tick % log_period + log_period,
+                      tick - tick % check_period + check_period)
+            if pipeline is not None:
+                nxt = min(nxt, next_capture)
             flight.advance(nxt - tick)
             if progress is not None and t - last_progress_t >= 0.5:
                 progress.update(round(t - last_progress_t, 6))
@@ -328,6 +326,5 @@ def fly_to(scenario: Scenario, seed: int, t_s: float) -> tuple[AircraftState, Ai
     from sim.flight.flight import Flight
 
     flight = Flight(scenario, encounter_streams(seed)["flight"], plan_encounter(scenario))
-    for _ in range(int(round(t_s * scenario.rates.fdm_hz))):
-        flight.step()
+    flight.advance(int(round(t_s * scenario.rates.fdm_hz)))
     return flight.own.state(), flight.intruder.state()
