@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from sim.flight.autopilot import Autopilot, Track, cross_track_error, gains_for
-from sim.flight.flight import Aircraft, Flight, fly_open_loop, geodetic_to_ned, ned_to_geodetic, turbulence_seeds
+from sim.core.camera import silhouette_vertices
+from sim.flight.flight import Aircraft, Flight, fly_open_loop, geodetic_to_ned, lowest_point_height_m, ned_to_geodetic, turbulence_seeds
 from sim.scenario import scenario_from_dict
 
 G = 9.80665
@@ -158,6 +159,21 @@ def test_bank_override_hook_and_resume():
     assert np.degrees(r.own.euler_rad[(r.t_s > 4) & (r.t_s < 8), 0]).mean() == pytest.approx(35.0, abs=2.0)
 
 
+def test_lowest_point_of_the_airframe_geometry():
+    # The ground check's oracle, Sindy's geometry (aircraft/sindy/geometry.toml). Level, the
+    # lowest point is the fuselage's underside, z = 0.04 + 0.22 / 2 = 0.15 m below the CG. At a
+    # bank phi it is the wing tip (y = b/2 = 1.75 m, z = -0.09 +- 0.025 m, z down), sitting
+    # (b/2) sin(phi) + z cos(phi) below the CG.
+    v = silhouette_vertices("sindy")
+    assert lowest_point_height_m(v, 10.0, 0.0, 0.0, 0.3) == pytest.approx(10.0 - 0.15, abs=1e-12)
+    phi = math.radians(60.0)
+    tip = max(1.75 * math.sin(phi) + z * math.cos(phi) for z in (-0.09 - 0.025, -0.09 + 0.025))
+    assert lowest_point_height_m(v, 1.4, phi, 0.0, 1.0) == pytest.approx(1.4 - tip, abs=1e-12)
+    assert 1.4 - tip < 0.0 < 1.6 - tip
+    # Pitched 90 deg nose down, the nose leads: the fuselage's front end, x = -0.2 + 1.0 = 0.8 m.
+    assert lowest_point_height_m(v, 5.0, 0.0, -math.pi / 2, 0.0) == pytest.approx(5.0 - 0.8, abs=1e-9)
+
+
 @pytest.mark.slow
 def test_diverged_stall_and_ground():
     ac = Aircraft("ultrastick", np.array([0.0, 0.0, -120.0]), 0.0, 17.0)
@@ -177,6 +193,14 @@ def test_diverged_stall_and_ground():
         if low.diverged_reason():
             break
     assert low.diverged_reason() == "ground"
+    # A wing tip on the terrain with the CG above GROUND_HEIGHT_M: still a ground contact.
+    tip = Aircraft("sindy", np.array([0.0, 0.0, -1.4]), 0.0, 20.0)
+    assert tip.diverged_reason() is None and tip.lowest_point_height_m() == pytest.approx(1.4 - 0.15, abs=0.05)
+    tip.fdm["ic/phi-rad"] = math.radians(60.0)
+    assert tip.fdm.run_ic()
+    tip.invalidate()
+    assert math.degrees(tip.state().phi_rad) == pytest.approx(60.0) and -tip.state().pos_ned_m[2] == pytest.approx(1.4, abs=1e-6)
+    assert tip.lowest_point_height_m() < 0.0 and tip.diverged_reason() == "ground"
 
 
 @pytest.mark.slow

@@ -50,27 +50,12 @@
   </mass_balance>
 
   <ground_reactions>
-    <!-- Structure contacts only (encsim ends an encounter on ground contact). -->
-    <contact type="STRUCTURE" name="NOSE">
-      <location unit="M"> <x> -0.8 </x> <y> 0.0 </y> <z> -0.2 </z> </location>
-      <static_friction> 0.8 </static_friction> <dynamic_friction> 0.5 </dynamic_friction>
-      <spring_coeff unit="N/M"> 10000 </spring_coeff> <damping_coeff unit="N/M/SEC"> 1000 </damping_coeff>
-    </contact>
-    <contact type="STRUCTURE" name="LEFT_TIP">
-      <location unit="M"> <x> 0.05 </x> <y> -1.75 </y> <z> 0.0 </z> </location>
-      <static_friction> 0.8 </static_friction> <dynamic_friction> 0.5 </dynamic_friction>
-      <spring_coeff unit="N/M"> 10000 </spring_coeff> <damping_coeff unit="N/M/SEC"> 1000 </damping_coeff>
-    </contact>
-    <contact type="STRUCTURE" name="RIGHT_TIP">
-      <location unit="M"> <x> 0.05 </x> <y> 1.75 </y> <z> 0.0 </z> </location>
-      <static_friction> 0.8 </static_friction> <dynamic_friction> 0.5 </dynamic_friction>
-      <spring_coeff unit="N/M"> 10000 </spring_coeff> <damping_coeff unit="N/M/SEC"> 1000 </damping_coeff>
-    </contact>
-    <contact type="STRUCTURE" name="TAIL">
-      <location unit="M"> <x> 1.4 </x> <y> 0.0 </y> <z> -0.2 </z> </location>
-      <static_friction> 0.8 </static_friction> <dynamic_friction> 0.5 </dynamic_friction>
-      <spring_coeff unit="N/M"> 10000 </spring_coeff> <damping_coeff unit="N/M/SEC"> 1000 </damping_coeff>
-    </contact>
+    <!-- No contact points: encsim flies at height and ends an encounter on ground contact,
+         which sim/flight/flight.py Aircraft.diverged_reason ("ground") finds from the airframe's
+         rendering geometry (geometry.toml): the lowest of its vertices at or below the terrain.
+         JSBSim's contact points would only evaluate their terrain look-ups every tick (9 % of an
+         analytic encounter's instructions) to give forces that never act in flight
+         (docs/flight.md "Divergence"). -->
   </ground_reactions>
 
   <propulsion>

@@ -57,29 +57,12 @@
   </mass_balance>
 
   <ground_reactions>
-    <!-- Structure contacts only: encsim ends an encounter on ground contact
-         (sim/flight.py diverged_reason "ground"); these just keep JSBSim from sinking
-         through the terrain. Placed around the 0.33 m tall airframe [UMN-cfg]. -->
-    <contact type="STRUCTURE" name="NOSE">
-      <location unit="M"> <x> -0.45 </x> <y> 0.0 </y> <z> -0.15 </z> </location>
-      <static_friction> 0.8 </static_friction> <dynamic_friction> 0.5 </dynamic_friction>
-      <spring_coeff unit="N/M"> 2000 </spring_coeff> <damping_coeff unit="N/M/SEC"> 200 </damping_coeff>
-    </contact>
-    <contact type="STRUCTURE" name="LEFT_TIP">
-      <location unit="M"> <x> 0.05 </x> <y> -0.635 </y> <z> 0.0 </z> </location>
-      <static_friction> 0.8 </static_friction> <dynamic_friction> 0.5 </dynamic_friction>
-      <spring_coeff unit="N/M"> 2000 </spring_coeff> <damping_coeff unit="N/M/SEC"> 200 </damping_coeff>
-    </contact>
-    <contact type="STRUCTURE" name="RIGHT_TIP">
-      <location unit="M"> <x> 0.05 </x> <y> 0.635 </y> <z> 0.0 </z> </location>
-      <static_friction> 0.8 </static_friction> <dynamic_friction> 0.5 </dynamic_friction>
-      <spring_coeff unit="N/M"> 2000 </spring_coeff> <damping_coeff unit="N/M/SEC"> 200 </damping_coeff>
-    </contact>
-    <contact type="STRUCTURE" name="TAIL">
-      <location unit="M"> <x> 0.75 </x> <y> 0.0 </y> <z> -0.15 </z> </location>
-      <static_friction> 0.8 </static_friction> <dynamic_friction> 0.5 </dynamic_friction>
-      <spring_coeff unit="N/M"> 2000 </spring_coeff> <damping_coeff unit="N/M/SEC"> 200 </damping_coeff>
-    </contact>
+    <!-- No contact points: encsim flies at height and ends an encounter on ground contact,
+         which sim/flight/flight.py Aircraft.diverged_reason ("ground") finds from the airframe's
+         rendering geometry (geometry.toml): the lowest of its vertices at or below the terrain.
+         JSBSim's contact points would only evaluate their terrain look-ups every tick (9 % of an
+         analytic encounter's instructions) to give forces that never act in flight
+         (docs/flight.md "Divergence"). -->
   </ground_reactions>
 
   <propulsion>

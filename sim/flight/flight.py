@@ -28,6 +28,8 @@ from aircraft import AIRCRAFT_DIR, AirframeLimits, airframe_limits
 
 from sim.flight.autopilot import Autopilot, ControlCommand, TrimPoint, Track, gains_for
 from sim.scenario import AtmosphereConfig, EncounterPlan, Scenario, plan_encounter, wind_ned_mps, wind_triangle
+from sim.core.camera import silhouette_vertices
+from sim.core.frames import rot_ned_from_body
 from sim.core.state import AircraftState
 from sim.flight.navigation import NavigationError, navigation_seeds
 
@@ -41,6 +43,7 @@ __all__ = [
     "FlightResult",
     "turbulence_seeds",
     "fly_open_loop",
+    "lowest_point_height_m",
     "ned_to_geodetic",
     "geodetic_to_ned",
 ]
@@ -161,7 +164,8 @@ class Aircraft:
     on after the trim, seeded with ``turbulence_seed``.
     """
 
-    #: Below this height above terrain (m) the flight counts as a ground contact.
+    #: Below this height above terrain (m) of the centre of gravity the flight counts as a
+    #: ground contact; so does any vertex of the airframe's geometry at or below the terrain.
     GROUND_HEIGHT_M = 1.0
     #: Stall: angle of attack beyond alpha_stall + this margin (deg), or airspeed below
     #: this fraction of the stall speed.
@@ -258,7 +262,11 @@ class Aircraft:
         self._nodes = [pm.get_node(p) for p in _STATE_PROPS]
         self._set_nodes = [pm.get_node(p) for p in ("fcs/elevator-cmd-norm", "fcs/aileron-cmd-norm", "fcs/rudder-cmd-norm")]
         self._thr_nodes = [pm.get_node(f"fcs/throttle-cmd-norm[{i}]") for i in range(self._n_engines)]
-        self._contact = pm.get_node("gear/wow") if pm.hasNode("gear/wow") else None
+        # The airframe's shape for the ground check (the models have no JSBSim contact points):
+        # its rendering geometry's vertices, and their largest distance from the CG, above
+        # which no vertex can reach the terrain.
+        self._vertices_body_m = silhouette_vertices(name)
+        self._reach_m = float(np.sqrt((self._vertices_body_m ** 2).sum(axis=1)).max())
         # Hot-path caches: bound property getters/setters and the flat-earth constants of
         # geodetic_to_ned (the same values it computes, so raw() is bit-identical to it).
         self._getters = [n.get_double_value for n in self._nodes]
@@ -391,12 +399,20 @@ class Aircraft:
             controls=(r[15], r[16], r[17], r[18]),
         )
 
+    def lowest_point_height_m(self) -> float:
+        """Height above the terrain (m) of the airframe's lowest point in the current attitude
+        (:func:`lowest_point_height_m` of its geometry's vertices)."""
+        r = self._raw_cached()
+        return lowest_point_height_m(self._vertices_body_m, -r[2], r[6], r[7], r[8])
+
     def diverged_reason(self) -> str | None:
-        """None while flying normally, else ``"nan"``, ``"ground"`` or ``"stall"``."""
+        """None while flying normally, else ``"nan"``, ``"ground"`` (the CG below
+        :attr:`GROUND_HEIGHT_M`, or any point of the airframe at or below the terrain) or ``"stall"``."""
         r = self._raw_cached()
         if not all(map(math.isfinite, r)):
             return "nan"
-        if -r[2] < self.GROUND_HEIGHT_M or (self._contact is not None and self._contact.get_double_value() > 0.5):
+        height = -r[2]
+        if height < self.GROUND_HEIGHT_M or (height <= self._reach_m and self.lowest_point_height_m() <= 0.0):
             return "ground"
         if math.degrees(r[13]) > self.limits.alpha_stall_deg + self.STALL_ALPHA_MARGIN_DEG or r[12] < self.STALL_SPEED_FRACTION * self.limits.stall_speed_mps:
             return "stall"
@@ -557,6 +573,14 @@ class Flight:
             if reason is not None:
                 return f"{label}: {reason}"
         return None
+
+
+def lowest_point_height_m(vertices_body_m: np.ndarray, height_m: float, phi_rad: float, theta_rad: float, psi_rad: float) -> float:
+    """Height above the terrain (m) of the lowest of an airframe's body-axes vertices (m, (N, 3),
+    e.g. :func:`sim.core.camera.silhouette_vertices`) when its centre of gravity is ``height_m``
+    above the terrain in the attitude (phi, theta, psi)."""
+    down = vertices_body_m @ rot_ned_from_body(phi_rad, theta_rad, psi_rad)[2]
+    return height_m - float(down.max())
 
 
 def fly_open_loop(
