@@ -152,6 +152,8 @@ _STATE_PROPS = (
     "fcs/rudder-cmd-norm",
     "fcs/throttle-cmd-norm",
 )
+#: The state properties read from JSBSim every tick: all but the four commands.
+_N_READ = len(_STATE_PROPS) - 4
 
 
 class Aircraft:
@@ -269,7 +271,10 @@ class Aircraft:
         self._reach_m = float(np.sqrt((self._vertices_body_m ** 2).sum(axis=1)).max())
         # Hot-path caches: bound property getters/setters and the flat-earth constants of
         # geodetic_to_ned (the same values it computes, so raw() is bit-identical to it).
-        self._getters = [n.get_double_value for n in self._nodes]
+        # The state properties but the last four, the commands: those are the values this
+        # object set (a double property reads back the value written), kept in ``_cmd``.
+        self._getters = [n.get_double_value for n in self._nodes[:_N_READ]]
+        self._cmd = tuple(n.get_double_value() for n in self._nodes[_N_READ:])
         self._setters = [n.set_double_value for n in self._set_nodes]
         self._thr_setters = [n.set_double_value for n in self._thr_nodes]
         self._run = fdm.run
@@ -342,16 +347,21 @@ class Aircraft:
         """Forget the cached state of this tick: call after writing JSBSim properties
         directly (``aircraft.fdm[...] = ...``) between two steps."""
         self._raw_tick = -1
+        self._cmd = tuple(n.get_double_value() for n in self._nodes[_N_READ:])
 
     def set_controls(self, elevator_norm: float | None = None, aileron_norm: float | None = None, rudder_norm: float | None = None, throttle_norm: float | None = None) -> None:
         """Set the normalised JSBSim commands (None leaves one unchanged); throttle on all engines."""
         self._raw_tick = -1
-        for setter, v in zip(self._setters, (elevator_norm, aileron_norm, rudder_norm)):
+        cmd = list(self._cmd)
+        for i, (setter, v) in enumerate(zip(self._setters, (elevator_norm, aileron_norm, rudder_norm))):
             if v is not None:
                 setter(float(v))
+                cmd[i] = float(v)
         if throttle_norm is not None:
             for setter in self._thr_setters:
                 setter(float(throttle_norm))
+            cmd[3] = float(throttle_norm)
+        self._cmd = tuple(cmd)
 
     def apply(self, cmd: ControlCommand) -> None:
         """Set the commands of an autopilot output."""
@@ -366,6 +376,7 @@ class Aircraft:
         s[2](cmd[2])
         for setter in self._thr_setters:
             setter(cmd[3])
+        self._cmd = cmd
 
     def _raw_cached(self) -> list[float]:
         """raw() of this tick, shared: read-only for the caller."""
@@ -374,8 +385,9 @@ class Aircraft:
             h = v[2]
             lat0, lon0, rm, rn, clat0 = self._geo
             # geodetic_to_ned(v[0], v[1], h, *self.ref), inlined with its constants.
+            c = self._cmd
             self._raw = [(v[0] - lat0) * (rm + h), (v[1] - lon0) * (rn + h) * clat0, self.terrain_altitude_m - h,
-                         v[3] * FT, v[4] * FT, v[5] * FT, v[6], v[7], v[8], v[9], v[10], v[11], v[12] * FT, v[13], v[14], v[15], v[16], v[17], v[18]]
+                         v[3] * FT, v[4] * FT, v[5] * FT, v[6], v[7], v[8], v[9], v[10], v[11], v[12] * FT, v[13], v[14], c[0], c[1], c[2], c[3]]
             self._raw_tick = self.tick
         return self._raw
 
@@ -387,12 +399,15 @@ class Aircraft:
     def state(self) -> AircraftState:
         """The current :class:`AircraftState`."""
         r = self._raw_cached()
+        # One array for the four vectors (views of it, read-only: a state is a snapshot).
+        a = np.array(r[0:12])
+        a.flags.writeable = False
         return AircraftState(
             t_s=self.t_s,
-            pos_ned_m=np.array(r[0:3]),
-            vel_ned_mps=np.array(r[3:6]),
-            euler_rad=np.array(r[6:9]),
-            rates_body_radps=np.array(r[9:12]),
+            pos_ned_m=a[0:3],
+            vel_ned_mps=a[3:6],
+            euler_rad=a[6:9],
+            rates_body_radps=a[9:12],
             airspeed_mps=r[12],
             alpha_rad=r[13],
             beta_rad=r[14],
@@ -409,7 +424,9 @@ class Aircraft:
         """None while flying normally, else ``"nan"``, ``"ground"`` (the CG below
         :attr:`GROUND_HEIGHT_M`, or any point of the airframe at or below the terrain) or ``"stall"``."""
         r = self._raw_cached()
-        if not all(map(math.isfinite, r)):
+        # A sum is finite only if every term is (NaN and inf propagate; flight states are far
+        # from overflowing it): one call instead of one per value while flying normally.
+        if not math.isfinite(sum(r)) and not all(map(math.isfinite, r)):
             return "nan"
         height = -r[2]
         if height < self.GROUND_HEIGHT_M or (height <= self._reach_m and self.lowest_point_height_m() <= 0.0):
