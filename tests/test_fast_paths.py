@@ -168,8 +168,9 @@ def test_horizon_line_memo_is_the_computation():
         assert h1 is h2 and (h1.a, h1.b, h1.c) == (d[0] / n, d[1] / n, d[2] * cam.focal_px / n)
 
 
-def _reference_update(ap: Autopilot, state: AircraftState) -> ControlCommand:
-    """Autopilot.update as the composition of the pure laws (the code before the fast path)."""
+def _reference_update(ap: Autopilot, state: AircraftState, mem: dict) -> ControlCommand:
+    """Autopilot.update as the laws composed in Python (the code before the compiled update),
+    its integrators and last commands kept in ``mem``."""
     g, trim, tr = ap.gains, ap.trim, ap.track
     phi, theta = state.phi_rad, state.theta_rad
     vel = state.vel_ned_mps
@@ -180,15 +181,16 @@ def _reference_update(ap: Autopilot, state: AircraftState) -> ControlCommand:
     else:
         phi_c = ap.bank_cmd_rad
     p, q, r = state.rates_body_radps
-    ail, ap._i_phi = bank_to_aileron(phi_c, phi, p, ap._i_phi, g, ap.dt_s, trim.aileron_norm)
-    rud, ap._i_beta = sideslip_to_rudder(state.beta_rad, r, phi, theta, state.airspeed_mps, ap._i_beta, g, ap.dt_s, trim.rudder_norm)
-    theta_c, ap._i_h = altitude_to_pitch(tr.height_m, state.height_m, -float(vel[2]), phi, ap._i_h, g, trim.theta_rad, ap.dt_s)
+    last = mem.get("last", (trim.elevator_norm, trim.aileron_norm, trim.rudder_norm, trim.throttle_norm))
+    ail, mem["phi"] = bank_to_aileron(phi_c, phi, p, mem.get("phi", 0.0), g, ap.dt_s, trim.aileron_norm)
+    rud, mem["beta"] = sideslip_to_rudder(state.beta_rad, r, phi, theta, state.airspeed_mps, mem.get("beta", 0.0), g, ap.dt_s, trim.rudder_norm)
+    theta_c, mem["h"] = altitude_to_pitch(tr.height_m, state.height_m, -float(vel[2]), phi, mem.get("h", 0.0), g, trim.theta_rad, ap.dt_s)
     ele = pitch_to_elevator(theta_c, theta, q, g, trim.elevator_norm)
-    thr, ap._i_v = airspeed_to_throttle(tr.airspeed_mps, state.airspeed_mps, ap._i_v, g, trim.throttle_norm, ap.dt_s)
+    thr, mem["v"] = airspeed_to_throttle(tr.airspeed_mps, state.airspeed_mps, mem.get("v", 0.0), g, trim.throttle_norm, ap.dt_s)
     step = g.surface_rate_per_s * ap.dt_s
-    le, la, lr, _ = ap._last
+    le, la, lr, _ = last
     cmd = ControlCommand(slew(ele, le, step), slew(ail, la, step), slew(rud, lr, step), thr)
-    ap._last = (cmd.elevator_norm, cmd.aileron_norm, cmd.rudder_norm, cmd.throttle_norm)
+    mem["last"] = (cmd.elevator_norm, cmd.aileron_norm, cmd.rudder_norm, cmd.throttle_norm)
     return cmd
 
 
@@ -197,6 +199,7 @@ def test_autopilot_fast_paths_are_the_pure_laws():
     ac = Aircraft("sindy", np.array([0.0, 0.0, -120.0]), 0.3, 20.0)
     track = Track(np.array([5.0, -3.0, -120.0]), 0.3, 121.0, 20.0)
     pilots = [Autopilot(gains_for("sindy"), ac.trim, track, 1.0 / 40.0) for _ in range(3)]
+    mem: dict = {}
     for k in range(120 * 12):
         if k % 3 == 0:
             if k == 120 * 4:
@@ -206,9 +209,10 @@ def test_autopilot_fast_paths_are_the_pure_laws():
                 for ap in pilots:
                     ap.resume_track(Track(np.array([0.0, 10.0, -120.0]), 0.5, 118.0, 19.0))
             s = ac.state()
-            ref = _reference_update(pilots[0], s)
+            ref = _reference_update(pilots[0], s, mem)
             assert pilots[1].update(s) == ref
             assert ControlCommand(*pilots[2].update_raw(ac.raw())) == ref
+            assert pilots[1].integrators == (mem["phi"], mem["h"], mem["v"], mem["beta"]) and pilots[2].last_command == mem["last"]
             ac.apply(ref)
         ac.step()
     assert ac.diverged_reason() is None
@@ -387,3 +391,14 @@ def test_frame_record_from_fields_is_the_dataclass_init():
         FrameRecord.from_fields({**required, "no_such_column": 1.0})
     with pytest.raises(TypeError, match="missing"):
         FrameRecord.from_fields({"t_s": 1.0})
+
+
+def test_compiled_wrap_pi_is_the_python_one():
+    # The autopilot's compiled laws compile sim/core/frames.py's wrap_pi_float itself: the
+    # same bits as CPython's arithmetic and as wrap_pi's array path.
+    from sim.core.frames import wrap_pi, wrap_pi_float
+    from sim.flight.autopilot import wrap_pi_compiled
+
+    rng = np.random.default_rng(7)
+    a = np.concatenate([rng.normal(0.0, 10.0, 2000), [math.pi, -math.pi, 3 * math.pi, 0.0, -0.0]])
+    assert [wrap_pi_compiled(float(v)) for v in a] == [wrap_pi_float(float(v)) for v in a] == wrap_pi(a).tolist()

@@ -44,6 +44,7 @@ __all__ = [
     "rot_cam_from_ned",
     "project_cam",
     "wrap_pi",
+    "wrap_pi_float",
 ]
 
 #: Maps aerospace body vectors (x fwd, y right, z down) to camera-style body vectors
@@ -158,13 +159,18 @@ def project_cam(p_cam: np.ndarray, focal_px: float) -> np.ndarray:
 _TWO_PI = 2.0 * math.pi
 
 
+def wrap_pi_float(angle_rad: float) -> float:
+    """:func:`wrap_pi` of one float, in plain arithmetic: Python's float modulo is numpy's
+    (fmod, then the divisor's sign), so the result is bit-identical to the array path. The
+    autopilot's compiled laws (sim/flight/autopilot.py) compile this same function."""
+    a = (angle_rad + math.pi) % _TWO_PI - math.pi
+    return math.pi if a == -math.pi else a
+
+
 def wrap_pi(angle_rad):
     """Wrap angles to (-pi, pi]."""
     if type(angle_rad) is float:
-        # Scalar fast path (the autopilot calls this every control tick): Python's float
-        # modulo is numpy's (fmod, then the divisor's sign), so the result is bit-identical.
-        a = (angle_rad + math.pi) % _TWO_PI - math.pi
-        return math.pi if a == -math.pi else a
+        return wrap_pi_float(angle_rad)
     a = np.mod(np.asarray(angle_rad, dtype=float) + np.pi, 2.0 * np.pi) - np.pi
     a = np.where(a == -np.pi, np.pi, a)
     return a if np.ndim(a) else float(a)
