@@ -8,6 +8,7 @@ propeller files, ``<name>/<name>.toml`` the airframe limits and autopilot gains,
 
 from __future__ import annotations
 
+import functools
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,14 +39,20 @@ def known_airframes() -> tuple[str, ...]:
     return tuple(sorted(p.parent.name for p in AIRCRAFT_DIR.glob("*/*.xml") if p.stem == p.parent.name))
 
 
-def airframe_table(name: str, table: str) -> dict[str, Any]:
-    """A table of ``aircraft/<name>/<name>.toml`` (empty when absent)."""
+@functools.lru_cache(maxsize=None)
+def _airframe_file(name: str) -> dict[str, Any]:
+    """``aircraft/<name>/<name>.toml`` parsed, once per process (shipped data: every flight of
+    an encounter reads its limits and gains)."""
     path = AIRCRAFT_DIR / name / f"{name}.toml"
     if not path.exists():
         raise ValueError(f"unknown airframe {name!r} (known: {', '.join(known_airframes())})")
     with open(path, "rb") as fh:
-        data = tomllib.load(fh)
-    return dict(data.get(table, {}))
+        return tomllib.load(fh)
+
+
+def airframe_table(name: str, table: str) -> dict[str, Any]:
+    """A table of ``aircraft/<name>/<name>.toml`` (empty when absent); a fresh dict."""
+    return dict(_airframe_file(name).get(table, {}))
 
 
 def airframe_limits(name: str) -> AirframeLimits:

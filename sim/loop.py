@@ -15,6 +15,7 @@ and progress are sinks handed in by the driver (sim/sinks/, the CLI).
 
 from __future__ import annotations
 
+import itertools
 import logging
 import math
 import time
@@ -283,7 +284,10 @@ class RecordedFlight:
     def _recorded(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(rows (k, 2 n), t_s (k,), own autopilot in bank mode (k,) int8) of the records so far."""
         if self._arrays is None:
-            rows = np.array(self._rows, dtype=float) if self._rows else np.empty((0, 0))
+            # np.fromiter over the flattened rows: the same values as np.array(rows), without
+            # its per-element type discovery.
+            rows = (np.fromiter(itertools.chain.from_iterable(self._rows), dtype=float, count=len(self._rows) * len(self._rows[0])).reshape(len(self._rows), -1)
+                    if self._rows else np.empty((0, 0)))
             self._arrays = (rows, np.array(self._t, dtype=float), np.array(self._mode, dtype=np.int8))
         return self._arrays
 
