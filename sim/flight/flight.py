@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import logging
 import math
+import operator
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -381,7 +382,7 @@ class Aircraft:
     def _raw_cached(self) -> list[float]:
         """raw() of this tick, shared: read-only for the caller."""
         if self._raw_tick != self.tick:
-            v = [g() for g in self._getters]
+            v = list(map(operator.call, self._getters))  # the getters called in C, no comprehension frame
             h = v[2]
             lat0, lon0, rm, rn, clat0 = self._geo
             # geodetic_to_ned(v[0], v[1], h, *self.ref), inlined with its constants.
