@@ -21,6 +21,7 @@ from typing import Any, Protocol, Sequence
 import numpy as np
 
 from sim.core.camera import CameraConfig
+from sim.core.frozen import with_make
 
 __all__ = ["CameraMount", "Detection", "FrameDetections", "DetectorProtocol", "mount_from"]
 
@@ -66,6 +67,7 @@ def mount_from(obj: Any, name: str | None = None) -> CameraConfig:
     )
 
 
+@with_make
 @dataclass(frozen=True)
 class Detection:
     """One detected object in one camera frame.
@@ -108,6 +110,7 @@ class Detection:
         return (self.x_px - self.sx_px / 2, self.y_px - self.sy_px / 2, self.x_px + self.sx_px / 2, self.y_px + self.sy_px / 2)
 
 
+@with_make
 @dataclass(frozen=True)
 class FrameDetections:
     """Result of processing one frame: the accepted detections, the candidates the

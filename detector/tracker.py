@@ -17,12 +17,13 @@ its time and the truth at that time give the detection time and distance.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Mapping, Sequence
 
 import numpy as np
 
 from sim.core.frames import rot_cb_from_ned
+from sim.core.frozen import with_make
 
 from .base import CameraMount, Detection, FrameDetections, mount_from
 from .config import TrackerConfig
@@ -75,6 +76,7 @@ def _flatten(detections) -> list[Detection]:
     return out
 
 
+@with_make
 @dataclass(frozen=True)
 class TrackerFrame:
     """Tracker output for one frame: the primary confirmed track's detection in this frame
@@ -175,7 +177,7 @@ class Tracker:
         for ti, tr in enumerate(self.tracks):
             if ti in used_t:
                 di = used_t[ti]
-                det = replace(dets[di], track_id=tr.track_id)
+                det = Detection.replaced(dets[di], track_id=tr.track_id)
                 if det.camera != tr.camera:
                     log.debug("track %d handed over %s -> %s at t=%.3f s", tr.track_id, tr.camera, det.camera, t_s)
                 tr.camera = det.camera
@@ -218,7 +220,7 @@ class Tracker:
             born.append(dirs[di])
             tr = Track(self._next_id, det.camera)
             self._next_id += 1
-            d = replace(det, track_id=tr.track_id)
+            d = Detection.replaced(det, track_id=tr.track_id)
             tr.history.append(d)
             tr.dirs.append((float(t_s), dirs[di]))
             tr.consecutive_hits = 1
@@ -239,7 +241,7 @@ class Tracker:
         out = None
         if primary is not None and primary.misses == 0 and primary.history[-1].t_s == float(t_s):
             out = primary.history[-1]
-        return TrackerFrame(
+        return TrackerFrame.make(
             t_s=float(t_s),
             detection=out,
             track_id=primary.track_id if primary is not None else None,

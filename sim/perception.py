@@ -22,6 +22,7 @@ import numpy as np
 from estimator import DecisionRule
 
 from sim.core.camera import SilhouetteProjector, distance_above_visible_horizon_px
+from sim.core.frozen import with_make
 from sim.records import FrameRecord, finite_or_nan
 from sim.sensors.base import SensorFrame, TruthView
 from sim.truth import Truth, instantaneous_truth
@@ -37,6 +38,7 @@ __all__ = ["CameraView", "PerceptionStep", "Perception", "build_perception", "sc
 log = logging.getLogger(__name__)
 
 
+@with_make
 @dataclass(frozen=True)
 class CameraView:
     """One processed camera at one camera tick."""
@@ -71,6 +73,7 @@ class FirstDetection:
         return {"t_s": self.t_s, "range_m": self.range_m, "ttcpa_true_s": self.ttcpa_true_s, "camera": self.camera}
 
 
+@with_make
 @dataclass(frozen=True)
 class PerceptionStep:
     """The perception stage's output for one camera tick."""
@@ -197,7 +200,7 @@ class Perception:
         if self.appearance is not None and above:
             contrast = self.appearance.contrast(own.pos_ned_m, intr.pos_ned_m, intr.euler_rad)
             elev = self.appearance.view_elevation_deg(own.pos_ned_m, intr.pos_ned_m, intr.euler_rad)
-        return TruthView(boxes, above, contrast, elev)
+        return TruthView.make(boxes=boxes, above_horizon_px=above, contrast=contrast, view_elev_deg=elev)
 
     def step(self, t: float, own: "AircraftState", intr: "AircraftState", decided: bool) -> PerceptionStep:
         """One camera tick at ``t`` (s). ``decided``: a decision was taken before (the rule is
@@ -263,14 +266,14 @@ class Perception:
             fd = frames[n]
             box = view.boxes[n]
             m, comp, e = per_cam.get(n, (None, None, None))
-            views.append(CameraView(
+            views.append(CameraView.make(
                 camera=n, frame=fd, true_box=box, above_horizon_px=view.above_horizon_px.get(n),
                 nearest=_nearest_detection(fd.detections, box), measurement=m, compensated=comp, estimate=e,
                 decision_input=(n == chosen_camera and not decided),
                 contrast=view.contrast if box.in_front and box.in_image else None,
                 view_elev_deg=view.view_elev_deg if box.in_front and box.in_image else None,
             ))
-        return PerceptionStep(float(t), truth, tuple(views), new_decision, sensed.images)
+        return PerceptionStep.make(t_s=float(t), truth=truth, cameras=tuple(views), decision=new_decision, images=sensed.images)
 
 
 def _nearest_detection(detections, box):

@@ -17,10 +17,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim.core.frames import rot_ned_from_traj, wrap_pi
+from sim.core.frozen import with_make
 
 __all__ = ["Truth", "TrajectoryCpa", "instantaneous_truth", "trajectory_cpa"]
 
 
+@with_make
 @dataclass(frozen=True)
 class Truth:
     """True collision parameters at time ``t_s``.
@@ -59,7 +61,7 @@ def instantaneous_truth(
     tau = -float(rel_p @ rel_v) / vv if vv > 1e-12 else 0.0
     p_cpa = rel_p + tau * rel_v
     px, py, pz = p_cpa.tolist()  # the components as floats, once
-    return Truth(
+    return Truth.make(
         t_s=float(t_s),
         range_m=math.sqrt(float(rel_p @ rel_p)),  # = np.linalg.norm (sqrt of the dot product)
         ttcpa_s=tau,

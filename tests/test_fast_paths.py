@@ -402,3 +402,35 @@ def test_compiled_wrap_pi_is_the_python_one():
     rng = np.random.default_rng(7)
     a = np.concatenate([rng.normal(0.0, 10.0, 2000), [math.pi, -math.pi, 3 * math.pi, 0.0, -0.0]])
     assert [wrap_pi_compiled(float(v)) for v in a] == [wrap_pi_float(float(v)) for v in a] == wrap_pi(a).tolist()
+
+
+def test_frozen_make_and_replaced_are_init_and_replace():
+    from detector.base import Detection, FrameDetections
+    from detector.tracker import TrackerFrame
+    from sim.core.camera import SilhouetteBox
+    from sim.core.frozen import with_make
+    from sim.perception import CameraView, PerceptionStep
+    from sim.sensors.base import SensorFrame, TruthView
+    from sim.truth import Truth
+
+    rng = np.random.default_rng(7)
+    for cls in (SilhouetteBox, Detection, FrameDetections, TrackerFrame, CameraView, PerceptionStep, SensorFrame, TruthView, Truth):
+        flds = dataclasses.fields(cls)
+        full = {f.name: float(rng.normal()) for f in flds}
+        # Every field given, and only the ones without a plain default (the rest defaulted).
+        required = {f.name: full[f.name] for f in flds if f.default is dataclasses.MISSING}
+        for values in (full, required):
+            a, b = cls(**values), cls.make(**values)
+            assert a == b and hash(a) == hash(b) and repr(a) == repr(b) and vars(a) == vars(b)
+            with pytest.raises(dataclasses.FrozenInstanceError):
+                setattr(b, flds[0].name, 1.0)
+            change = {flds[-1].name: 42.0}
+            assert cls.replaced(b, **change) == dataclasses.replace(a, **change) and b == a  # the original unchanged
+        with pytest.raises(TypeError, match="unknown"):
+            cls.make(**full, no_such_field=1.0)
+        with pytest.raises(TypeError, match="missing"):
+            cls.make(**{k: v for k, v in full.items() if k != flds[0].name})
+        with pytest.raises(TypeError, match="unknown"):
+            cls.replaced(cls.make(**full), no_such_field=1.0)
+    with pytest.raises(TypeError, match="frozen"):
+        with_make(dataclasses.dataclass(type("Loose", (), {"__annotations__": {"x": float}})))

@@ -28,6 +28,7 @@ import numpy as np
 
 from sim.core.config import spec
 from sim.core.frames import rot_cam_from_cb, rot_cam_from_ned, rot_cb_from_ned, rot_ned_from_body
+from sim.core.frozen import with_make
 from sim.core.state import AircraftState
 
 __all__ = [
@@ -417,6 +418,7 @@ def distance_above_visible_horizon_px(own: AircraftState, cam: CameraConfig, x_p
     return float(out) if out.ndim == 0 else out
 
 
+@with_make
 @dataclass(frozen=True)
 class SilhouetteBox:
     """The ideal image box of the intruder: the bounding box of its projected mesh.
@@ -526,8 +528,7 @@ class SilhouetteProjector:
             out = {}
             for i, n in enumerate(names):
                 if behind[i]:
-                    nan = float("nan")
-                    out[n] = SilhouetteBox(nan, nan, nan, nan, nan, nan, nan, nan, rng_m, False, False)
+                    out[n] = _behind_box(rng_m)
                     continue
                 xy = self._shared_focal * (p_cam[:, i, :2] / z[:, i, None])
                 out[n] = self._box(n, np.minimum.reduce(xy, axis=0).tolist(), np.maximum.reduce(xy, axis=0).tolist(), rng_m)
@@ -537,8 +538,7 @@ class SilhouetteProjector:
             p_cam = rel @ rot
             z = p_cam[:, 2]
             if (z <= 1e-6).any():
-                nan = float("nan")
-                out[n] = SilhouetteBox(nan, nan, nan, nan, nan, nan, nan, nan, rng_m, False, False)
+                out[n] = _behind_box(rng_m)
                 continue
             if self._limits[n][4]:
                 xy = project_cam_px(p_cam, self.cameras[n])
@@ -550,7 +550,7 @@ class SilhouetteProjector:
     def _box(self, name: str, lo, hi, rng_m: float) -> SilhouetteBox:
         (x0, y0), (x1, y1) = lo, hi
         lo_x, hi_x, lo_y, hi_y, _ = self._limits[name]
-        return SilhouetteBox(
+        return SilhouetteBox.make(
             x_px=0.5 * (x0 + x1),
             y_px=0.5 * (y0 + y1),
             sx_px=x1 - x0,
@@ -563,6 +563,13 @@ class SilhouetteProjector:
             in_front=True,
             in_image=x1 >= lo_x and x0 <= hi_x and y1 >= lo_y and y0 <= hi_y,
         )
+
+
+def _behind_box(rng_m: float) -> SilhouetteBox:
+    """The box of an intruder (partly) behind the camera: NaN but its range."""
+    nan = math.nan
+    return SilhouetteBox.make(x_px=nan, y_px=nan, sx_px=nan, sy_px=nan, x_min_px=nan, x_max_px=nan, y_min_px=nan, y_max_px=nan,
+                              range_m=rng_m, in_front=False, in_image=False)
 
 
 #: Sections of a ``cylinder_x`` part: sim/sensors/render/meshes.py builds it with the same number.

@@ -642,7 +642,7 @@ class AnalyticSensor:
                     if collapsed_x:
                         x += m.collapse_shift * 0.5 * max(tsx - sx, 0.0) * zcx
                     dets.append(
-                        Detection(
+                        Detection.make(
                             t_s=t_s,
                             camera=name,
                             x_px=float(x),
@@ -656,5 +656,5 @@ class AnalyticSensor:
                             centroid_y_px=float(y),
                         )
                     )
-            out[name] = FrameDetections(t_s=t_s, camera=name, detections=tuple(dets), rejected=(), horizon=None)
-        return SensorFrame(float(t_s), out, None, {"detect": time.perf_counter() - t0})
+            out[name] = FrameDetections.make(t_s=t_s, camera=name, detections=tuple(dets), rejected=(), horizon=None)
+        return SensorFrame.make(t_s=float(t_s), detections=out, images=None, timing_s={"detect": time.perf_counter() - t0})

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Mapping, Protocol, runtime_checkable
 
 from sim.core.config import spec
+from sim.core.frozen import with_make
 
 if TYPE_CHECKING:  # annotations only
     import numpy as np
@@ -44,6 +45,7 @@ class SensorConfig:
     cameras: tuple[str, ...] = spec(("left", "right"), doc="cameras that are processed")
 
 
+@with_make
 @dataclass(frozen=True)
 class TruthView:
     """The intruder's exact image in each processed camera at the capture instant: its
@@ -59,6 +61,7 @@ class TruthView:
     view_elev_deg: float | None = None
 
 
+@with_make
 @dataclass(frozen=True)
 class SensorFrame:
     """One capture instant: ``detections`` ``{camera: FrameDetections}`` for every processed
