@@ -400,11 +400,13 @@ def distance_above_visible_horizon_px(own: AircraftState, cam: CameraConfig, x_p
     d = rot_cam_from_ned(phi, theta, psi, math.radians(cam.yaw_deg), math.radians(cam.pitch_deg), math.radians(cam.roll_deg)) @ _DOWN_NED
     f = float(cam.focal_px)
     if isinstance(x_px, (float, int)) and isinstance(y_px, (float, int)):
-        # Scalar fast path (the loop calls this per camera per frame): the same arithmetic.
+        # Scalar fast path (the loop calls this per camera per frame): the same arithmetic, on
+        # floats (numpy's float64 scalars round as floats do).
         x, y = float(x_px), float(y_px)
+        dx, dy, dz = d.tolist()
         norm_p = math.sqrt(x * x + y * y + f * f)
-        big_f = s * norm_p - (d[0] * x + d[1] * y + d[2] * f)
-        g = math.hypot(s * x / norm_p - d[0], s * y / norm_p - d[1])
+        big_f = s * norm_p - (dx * x + dy * y + dz * f)
+        g = math.hypot(s * x / norm_p - dx, s * y / norm_p - dy)
         return float(big_f / g) if g > 1e-12 else math.copysign(math.inf, big_f)
     x = np.asarray(x_px, dtype=float)
     y = np.asarray(y_px, dtype=float)
@@ -501,10 +503,13 @@ class SilhouetteProjector:
         focals = {c.focal_px for c in self.cameras.values()}
         plain = not any(c.has_distortion for c in self.cameras.values())
         self._shared_focal = next(iter(focals)) if plain and len(focals) == 1 else None
+        # Per tuple of camera names: their mounting rotations stacked (3k, 3), so that the k
+        # camera rotations mount @ R_cb are one product (row blocks: the same dot products).
+        self._stacked: dict[tuple, np.ndarray] = {}
 
     def boxes(self, own: AircraftState, intruder: AircraftState, names=None) -> dict[str, SilhouetteBox]:
         """``{camera: SilhouetteBox}`` for the cameras ``names`` (default: all, rig order)."""
-        names = list(self.cameras) if names is None else list(names)
+        names = tuple(self.cameras) if names is None else tuple(names)
         r_cb = rot_cb_from_ned(*np.asarray(own.euler_rad, dtype=float).tolist())
         rot_i = rot_ned_from_body(*np.asarray(intruder.euler_rad, dtype=float).tolist())
         pos_o = np.asarray(own.pos_ned_m, dtype=float)
@@ -512,15 +517,19 @@ class SilhouetteProjector:
         rel = (self.vertices @ rot_i.T + pos_i) - pos_o
         d = pos_i - pos_o
         rng_m = math.sqrt(float(d @ d))  # = np.linalg.norm(d)
-        rots = [(self._mount[n] @ r_cb).T for n in names]
         k = len(names)
         if k > 1 and self._shared_focal is not None:
-            # All cameras in one product: (N, 3) @ (3, 3k), the same per-camera values.
-            p_cam = (rel @ np.concatenate(rots, axis=1)).reshape(len(rel), k, 3)
+            stacked = self._stacked.get(names)
+            if stacked is None:
+                stacked = self._stacked[names] = np.ascontiguousarray(np.concatenate([self._mount[n] for n in names], axis=0))
+            # All cameras in one product: (N, 3) @ (3, 3k), the same per-camera values as
+            # rel @ (mount @ r_cb).T camera by camera.
+            p_cam = (rel @ (stacked @ r_cb).T).reshape(len(rel), k, 3)
             z = p_cam[:, :, 2]
-            # The reductions as the ufuncs' own reduce (what .any / .min / .max call).
-            behind = np.logical_or.reduce(z <= 1e-6, axis=0).tolist()
-            if not any(behind):
+            # Some vertex at z <= 1e-6 exactly when the least z is (fmin skips NaN, as the
+            # comparison does): one reduction instead of a comparison and a reduction.
+            behind = [v <= 1e-6 for v in np.fmin.reduce(z, axis=0).tolist()]
+            if True not in behind:
                 xy = self._shared_focal * (p_cam[:, :, :2] / z[:, :, None])
                 lo, hi = np.minimum.reduce(xy, axis=0).tolist(), np.maximum.reduce(xy, axis=0).tolist()
                 return {n: self._box(n, lo[i], hi[i], rng_m) for i, n in enumerate(names)}
@@ -534,8 +543,8 @@ class SilhouetteProjector:
                 out[n] = self._box(n, np.minimum.reduce(xy, axis=0).tolist(), np.maximum.reduce(xy, axis=0).tolist(), rng_m)
             return out
         out = {}
-        for n, rot in zip(names, rots):
-            p_cam = rel @ rot
+        for n in names:
+            p_cam = rel @ (self._mount[n] @ r_cb).T
             z = p_cam[:, 2]
             if (z <= 1e-6).any():
                 out[n] = _behind_box(rng_m)
