@@ -198,8 +198,7 @@ class Perception:
                  for n, b in boxes.items() if b.in_front and b.in_image}
         contrast = elev = None
         if self.appearance is not None and above:
-            contrast = self.appearance.contrast(own.pos_ned_m, intr.pos_ned_m, intr.euler_rad)
-            elev = self.appearance.view_elevation_deg(own.pos_ned_m, intr.pos_ned_m, intr.euler_rad)
+            contrast, elev = self.appearance.covariates(own.pos_ned_m, intr.pos_ned_m, intr.euler_rad)
         return TruthView.make(boxes=boxes, above_horizon_px=above, contrast=contrast, view_elev_deg=elev)
 
     def step(self, t: float, own: "AircraftState", intr: "AircraftState", decided: bool) -> PerceptionStep:

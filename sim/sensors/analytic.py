@@ -609,8 +609,7 @@ class AnalyticSensor:
                 visible = above >= m.horizon_margin_px
             if visible:
                 if contrast is None and own is not None and self.appearance is not None:
-                    contrast = self.appearance.contrast(own.pos_ned_m, intruder.pos_ned_m, intruder.euler_rad)
-                    view = self.appearance.view_elevation_deg(own.pos_ned_m, intruder.pos_ned_m, intruder.euler_rad)
+                    contrast, view = self.appearance.covariates(own.pos_ned_m, intruder.pos_ned_m, intruder.euler_rad)
                 c = m.contrast if m.contrast is not None else (contrast if contrast is not None else m.det_contrast_nodes[0])
                 vw = view if view is not None else 0.0
                 tsx, tsy = float(box.sx_px), float(box.sy_px)

@@ -102,6 +102,21 @@ class IntruderAppearance:
 
     def contrast(self, own_pos_ned_m, intruder_pos_ned_m, intruder_euler_rad) -> float:
         """Weber contrast of the intruder against the clear sky in the line of sight."""
+        return self._contrast(own_pos_ned_m, intruder_pos_ned_m, _rot_ned_from_body(intruder_euler_rad))
+
+    @staticmethod
+    def view_elevation_deg(own_pos_ned_m, intruder_pos_ned_m, intruder_euler_rad) -> float:
+        """Elevation (deg) of the line of sight from the intruder to the camera above the
+        intruder's wing plane (positive: seen from above, body z down)."""
+        return _view_elevation_deg(own_pos_ned_m, intruder_pos_ned_m, _rot_ned_from_body(intruder_euler_rad))
+
+    def covariates(self, own_pos_ned_m, intruder_pos_ned_m, intruder_euler_rad) -> tuple[float, float]:
+        """(:meth:`contrast`, :meth:`view_elevation_deg`) of one frame, the intruder's attitude
+        rotation computed once for both."""
+        rot = _rot_ned_from_body(intruder_euler_rad)
+        return self._contrast(own_pos_ned_m, intruder_pos_ned_m, rot), _view_elevation_deg(own_pos_ned_m, intruder_pos_ned_m, rot)
+
+    def _contrast(self, own_pos_ned_m, intruder_pos_ned_m, rot_ned_from_body_i) -> float:
         face_luminance_kcd, haze_transmittance, sky_luminance_kcd = self._scene_models
         cfg = self.scene
         los = np.asarray(intruder_pos_ned_m, float) - np.asarray(own_pos_ned_m, float)
@@ -110,7 +125,7 @@ class IntruderAppearance:
             return float("nan")
         u = los / dist
         l_bg = float(sky_luminance_kcd(cfg, self.light.zenith_kcd, u))
-        n_ned = self.normals_body @ rot_ned_from_body(*(float(a) for a in intruder_euler_rad)).T
+        n_ned = self.normals_body @ rot_ned_from_body_i.T
         facing = -(n_ned @ u)  # > 0: the face looks back at the camera
         w = np.where(facing > 0.0, facing * self.areas, 0.0)
         if self._uniform:
@@ -120,13 +135,16 @@ class IntruderAppearance:
         tau = float(haze_transmittance(dist, cfg.visibility_km))
         return (lum * tau + l_bg * (1.0 - tau)) / max(l_bg, 1e-12) - 1.0
 
-    @staticmethod
-    def view_elevation_deg(own_pos_ned_m, intruder_pos_ned_m, intruder_euler_rad) -> float:
-        """Elevation (deg) of the line of sight from the intruder to the camera above the
-        intruder's wing plane (positive: seen from above, body z down)."""
-        d = np.asarray(own_pos_ned_m, float) - np.asarray(intruder_pos_ned_m, float)
-        n = float(math.sqrt(d @ d))
-        if n <= 0.0:
-            return float("nan")
-        d_body = rot_ned_from_body(*(float(a) for a in intruder_euler_rad)).T @ (d / n)
-        return math.degrees(math.asin(max(-1.0, min(1.0, -float(d_body[2])))))
+
+def _rot_ned_from_body(euler_rad) -> np.ndarray:
+    """The intruder's attitude rotation from its (phi, theta, psi), rad (floats, as its state gives them)."""
+    return rot_ned_from_body(*(float(a) for a in euler_rad))
+
+
+def _view_elevation_deg(own_pos_ned_m, intruder_pos_ned_m, rot_ned_from_body_i) -> float:
+    d = np.asarray(own_pos_ned_m, float) - np.asarray(intruder_pos_ned_m, float)
+    n = float(math.sqrt(d @ d))
+    if n <= 0.0:
+        return float("nan")
+    d_body = rot_ned_from_body_i.T @ (d / n)
+    return math.degrees(math.asin(max(-1.0, min(1.0, -float(d_body[2])))))
