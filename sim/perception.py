@@ -378,17 +378,20 @@ def frame_records(step: PerceptionStep, *, k_true: float, decided: bool, avoid_p
     _f = finite_or_nan
     truth = step.truth
     state = "decided" if (decided or step.decision is not None) else "pending"
+    phi, theta, psi = np.asarray(own.euler_rad, dtype=float).tolist()  # = own.phi_rad, .theta_rad, .psi_rad
+    # The fields every camera's row shares, once per step.
+    common = dict(
+        t_s=step.t_s, ttcpa_true_s=truth.ttcpa_s, cpa_h_true=truth.cpa_h, cpa_v_true=truth.cpa_v, cpa_v_h_true=truth.cpa_v_h,
+        beta_cpa_true_rad=truth.beta_cpa_rad, k_true=k_true, range_m=truth.range_m, decision_state=state, avoid_phase=avoid_phase,
+        own_phi_rad=phi, own_theta_rad=theta, own_psi_rad=psi, bank_cmd_rad=_f(bank_cmd_rad),
+    )
     out = []
     for v in step.cameras:
         fd, box, near = v.frame, v.true_box, v.nearest
         row = dict(
-            t_s=step.t_s, camera=v.camera, detected=bool(fd.detections), n_detections=len(fd.detections), tracked=v.tracked,
-            ttcpa_true_s=truth.ttcpa_s, cpa_h_true=truth.cpa_h, cpa_v_true=truth.cpa_v, cpa_v_h_true=truth.cpa_v_h,
-            beta_cpa_true_rad=truth.beta_cpa_rad, k_true=k_true, range_m=truth.range_m,
+            common, camera=v.camera, detected=bool(fd.detections), n_detections=len(fd.detections), tracked=v.tracked,
             true_visible=bool(box.in_front and box.in_image), true_x_px=_f(box.x_px), true_y_px=_f(box.y_px),
-            true_sx_px=_f(box.sx_px), true_sy_px=_f(box.sy_px),
-            decision_state=state, decision_input=v.decision_input, avoid_phase=avoid_phase,
-            own_phi_rad=own.phi_rad, own_theta_rad=own.theta_rad, own_psi_rad=own.psi_rad, bank_cmd_rad=_f(bank_cmd_rad),
+            true_sx_px=_f(box.sx_px), true_sy_px=_f(box.sy_px), decision_input=v.decision_input,
         )
         if v.above_horizon_px is not None:
             row["true_above_horizon_px"] = _f(v.above_horizon_px)

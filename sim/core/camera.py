@@ -396,7 +396,7 @@ def distance_above_visible_horizon_px(own: AircraftState, cam: CameraConfig, x_p
     """
     h = -float(np.asarray(own.pos_ned_m, dtype=float)[2])
     s = math.sin(visible_horizon_dip_rad(h))
-    phi, theta, psi = (float(a) for a in own.euler_rad)
+    phi, theta, psi = np.asarray(own.euler_rad, dtype=float).tolist()  # = float() of each, in one call
     d = rot_cam_from_ned(phi, theta, psi, math.radians(cam.yaw_deg), math.radians(cam.pitch_deg), math.radians(cam.roll_deg)) @ _DOWN_NED
     f = float(cam.focal_px)
     if isinstance(x_px, (float, int)) and isinstance(y_px, (float, int)):

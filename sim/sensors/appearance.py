@@ -138,7 +138,7 @@ class IntruderAppearance:
 
 def _rot_ned_from_body(euler_rad) -> np.ndarray:
     """The intruder's attitude rotation from its (phi, theta, psi), rad (floats, as its state gives them)."""
-    return rot_ned_from_body(*(float(a) for a in euler_rad))
+    return rot_ned_from_body(*np.asarray(euler_rad, dtype=float).tolist())  # = float() of each, in one call
 
 
 def _view_elevation_deg(own_pos_ned_m, intruder_pos_ned_m, rot_ned_from_body_i) -> float:
