@@ -364,8 +364,13 @@ def test_sky_and_face_luminance_fast_paths_are_the_plain_formulas():
             for _ in range(2):  # the second time from the per-configuration constants
                 got = sky_luminance_kcd(cfg, 7.0, dirs)
                 assert np.array_equal(got, _reference_sky_luminance(cfg, 7.0, dirs))
+                # One direction takes the float path: libm's cos, exp and acos where numpy's
+                # arrays may use their own SIMD loops (AVX-512: within an ulp or two), so to
+                # 1e-15 relative; on libm-backed numpy (x86-64 AVX2) these are equal to the bit.
                 for u in list(dirs[:40]) + [np.array(v) for v in special_cfg]:
-                    assert np.array_equal(sky_luminance_kcd(cfg, 7.0, u), _reference_sky_luminance(cfg, 7.0, u))
+                    one = sky_luminance_kcd(cfg, 7.0, u)
+                    assert np.ndim(one) == 0
+                    np.testing.assert_allclose(one, _reference_sky_luminance(cfg, 7.0, u), rtol=1e-15, atol=0.0)
             light = daylight(cfg)
             albedo = rng.uniform(0.1, 0.9, len(dirs))
             ref = albedo * (light.direct_normal_klx * np.clip(dirs @ sun_direction_ned(cfg), 0.0, None) + light.diffuse_horizontal_klx * 0.5 * (1.0 - dirs[:, 2])

@@ -170,17 +170,31 @@ def haze_transmittance(distance_m, visibility_km: float):
     return np.exp(-KOSCHMIEDER * np.asarray(distance_m, dtype=float) / (visibility_km * 1000.0))
 
 
-def _cie_gradation(coeffs, z):
+class _FloatMath:
+    """The functions the sky model takes from numpy, for the Python floats of one direction:
+    math's (C's libm), a fraction of numpy's per-call cost on a scalar. The formulas below are
+    written once and run on either (``xp``); on floats the operations are those numpy applies
+    to a 0-d operand (``** 2`` is C's pow in both), and where numpy's own transcendental loops
+    are libm's (as on x86-64 without AVX-512) the values are the same to the bit."""
+
+    cos = staticmethod(math.cos)
+    exp = staticmethod(math.exp)
+    arccos = staticmethod(math.acos)
+    maximum = staticmethod(max)  # NaN aside (the directions are finite): np.maximum's value
+    minimum = staticmethod(min)
+
+
+def _cie_gradation(coeffs, z, xp=np):
     """CIE gradation function phi(Z) of the sky type's coefficients (a, b, c, d, e)."""
     a, b = coeffs[0], coeffs[1]
-    cz = np.cos(z)
-    return 1.0 + a * np.exp(b / np.maximum(cz, 1e-6))
+    cz = xp.cos(z)
+    return 1.0 + a * xp.exp(b / xp.maximum(cz, 1e-6))
 
 
-def _cie_indicatrix(coeffs, x):
+def _cie_indicatrix(coeffs, x, xp=np):
     """CIE scattering indicatrix f(chi) of the sky type's coefficients (a, b, c, d, e)."""
     c, d, e = coeffs[2], coeffs[3], coeffs[4]
-    return 1.0 + c * (np.exp(d * x) - math.exp(d * math.pi / 2)) + e * np.cos(x) ** 2
+    return 1.0 + c * (xp.exp(d * x) - math.exp(d * math.pi / 2)) + e * xp.cos(x) ** 2
 
 
 @dataclass(frozen=True)
@@ -216,11 +230,11 @@ def _sky_constants(cfg: SceneConfig) -> _SkyConstants:
     return k
 
 
-def _cie_relative(cfg: SceneConfig, zenith_rad, chi_rad):
+def _cie_relative(cfg: SceneConfig, zenith_rad, chi_rad, xp=np):
     """CIE general sky luminance relative to the zenith's, at zenith angle Z and angular
     distance chi from the sun."""
     k = _sky_constants(cfg)
-    return _cie_indicatrix(k.coeffs, chi_rad) * _cie_gradation(k.coeffs, zenith_rad) / k.norm
+    return _cie_indicatrix(k.coeffs, chi_rad, xp) * _cie_gradation(k.coeffs, zenith_rad, xp) / k.norm
 
 
 @dataclass(frozen=True)
@@ -236,13 +250,24 @@ class Daylight:
 
 
 def sky_luminance_kcd(cfg: SceneConfig, zenith_kcd: float, dirs_ned) -> np.ndarray:
-    """Clear-sky luminance (kcd/m^2) in the unit directions ``dirs_ned`` (..., 3); directions
-    below the horizontal take the horizon's value (the air light of a long horizontal path)."""
+    """Clear-sky luminance (kcd/m^2) in the unit directions ``dirs_ned`` (..., 3), a scalar for
+    one direction (3,); directions below the horizontal take the horizon's value (the air light
+    of a long horizontal path)."""
     # The clips are np.minimum(np.maximum(...)) and the norm np.linalg.norm's own sum of
     # squares, without the per-call wrappers (a frame asks for one direction at a time). The
     # clips' values are np.clip's (NaN propagates in both); only the sign of a zero 'up' may
     # differ, which arccos and the sum of dd @ s do not see.
     d = np.asarray(dirs_ned, dtype=float)
+    if d.shape == (3,):
+        # One direction (each frame's line of sight to the intruder): the same steps on its
+        # three floats (_FloatMath); the sums are numpy's for three terms, left to right.
+        dx, dy, dz = d.tolist()
+        up = min(max(-dz, 0.0), 1.0)
+        s0, s1, s2 = _sky_constants(cfg).sun_ned.tolist()
+        nrm = max(math.sqrt(dx * dx + dy * dy + up * up), 1e-12)
+        dx, dy, dn = dx / nrm, dy / nrm, -up / nrm
+        cos_chi = dx * s0 + dy * s1 + dn * s2
+        return zenith_kcd * _cie_relative(cfg, math.acos(up), math.acos(min(max(cos_chi, -1.0), 1.0)), _FloatMath)
     up = np.minimum(np.maximum(-d[..., 2], 0.0), 1.0)
     z = np.arccos(up)
     s = _sky_constants(cfg).sun_ned
