@@ -522,16 +522,18 @@ class SilhouetteProjector:
             stacked = self._stacked.get(names)
             if stacked is None:
                 stacked = self._stacked[names] = np.ascontiguousarray(np.concatenate([self._mount[n] for n in names], axis=0))
-            # All cameras in one product: (N, 3) @ (3, 3k), the same per-camera values as
-            # rel @ (mount @ r_cb).T camera by camera.
-            p_cam = (rel @ (stacked @ r_cb).T).reshape(len(rel), k, 3)
-            z = p_cam[:, :, 2]
+            # All cameras in one product: (3k, 3) @ (3, N), the same per-camera values as
+            # rel @ (mount @ r_cb).T camera by camera (each entry the same three-term dot
+            # product), laid out (k, 3, N) so that every reduction below runs along a
+            # contiguous row of the N vertices.
+            p_cam = ((stacked @ r_cb) @ rel.T).reshape(k, 3, len(rel))
+            z = p_cam[:, 2]
             # Some vertex at z <= 1e-6 exactly when the least z is (fmin skips NaN, as the
             # comparison does): one reduction instead of a comparison and a reduction.
-            behind = [v <= 1e-6 for v in np.fmin.reduce(z, axis=0).tolist()]
+            behind = [v <= 1e-6 for v in np.fmin.reduce(z, axis=1).tolist()]
             if True not in behind:
-                xy = self._shared_focal * (p_cam[:, :, :2] / z[:, :, None])
-                lo, hi = np.minimum.reduce(xy, axis=0).tolist(), np.maximum.reduce(xy, axis=0).tolist()
+                xy = self._shared_focal * (p_cam[:, :2] / z[:, None])
+                lo, hi = np.minimum.reduce(xy, axis=2).tolist(), np.maximum.reduce(xy, axis=2).tolist()
                 return {n: self._box(n, lo[i], hi[i], rng_m) for i, n in enumerate(names)}
             # A camera with the intruder (partly) behind it: the others' boxes from the same product.
             out = {}
@@ -539,8 +541,8 @@ class SilhouetteProjector:
                 if behind[i]:
                     out[n] = _behind_box(rng_m)
                     continue
-                xy = self._shared_focal * (p_cam[:, i, :2] / z[:, i, None])
-                out[n] = self._box(n, np.minimum.reduce(xy, axis=0).tolist(), np.maximum.reduce(xy, axis=0).tolist(), rng_m)
+                xy = self._shared_focal * (p_cam[i, :2] / z[i])
+                out[n] = self._box(n, np.minimum.reduce(xy, axis=1).tolist(), np.maximum.reduce(xy, axis=1).tolist(), rng_m)
             return out
         out = {}
         for n in names:
