@@ -90,23 +90,39 @@ def test_rotations_cached_and_scalar_paths_are_exact_and_fresh():
         assert b[0, 0] != 42.0 and b.flags.writeable
 
 
+def _close(a, b) -> bool:
+    """Boxes equal to rounding: the same flags, the numbers within 1e-12 relative or 1e-9 px
+    (the compiled projector sums its dot products left to right, BLAS may fuse them), NaN
+    where the other is NaN."""
+    if (a.in_front, a.in_image) != (b.in_front, b.in_image):
+        return False
+    return dataclasses.astuple(a) == pytest.approx(dataclasses.astuple(b), rel=1e-12, abs=1e-9, nan_ok=True)
+
+
 def test_silhouette_projector_equals_silhouette_box_per_camera():
     rng = np.random.default_rng(2)
     verts = load_geometry("ultrastick").vertices_body_m
     rig = CameraRig()
     proj = SilhouetteProjector(verts, rig.cameras)
-    n_front = 0
+    n_front = n_image = 0
     for _ in range(400):
         own, intr = _random_pair(rng)
         boxes = proj.boxes(own, intr)
         assert list(boxes) == ["left", "right"]
         for name, cam in rig.cameras.items():
             ref = silhouette_box(own, intr, verts, cam)
-            assert _same(boxes[name], ref)
+            assert _close(boxes[name], ref), (boxes[name], ref)
             n_front += ref.in_front
+            n_image += ref.in_image
         one = proj.boxes(own, intr, ["right"])
         assert list(one) == ["right"] and _same(one["right"], boxes["right"])
     assert 50 < n_front < 800  # both sides of the behind-the-camera case were seen
+    assert 20 < n_image < n_front  # and both sides of the image's edge
+    # A NaN state (a diverged flight) gives NaN extents, as numpy's min and max do.
+    own, intr = _state([0, 0, -100], [0.0, 0.0, 0.0]), _state([300, math.nan, -100], [0.0, 0.0, 0.0])
+    for name, cam in rig.cameras.items():
+        got, ref = proj.boxes(own, intr)[name], silhouette_box(own, intr, verts, cam)
+        assert math.isnan(got.x_px) and math.isnan(ref.x_px) and got.in_front == ref.in_front
     # A distorting camera takes the general projection, still the same box.
     warped = CameraRig(k1=-0.1, k2=0.01)
     pw = SilhouetteProjector(verts, warped.cameras)

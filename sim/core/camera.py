@@ -484,10 +484,12 @@ def silhouette_box(own: AircraftState, intruder: AircraftState, vertices_body_m:
 class SilhouetteProjector:
     """:func:`silhouette_box` of one intruder mesh in every camera of a rig, per frame.
 
-    Gives the same boxes as calling :func:`silhouette_box` camera by camera (the same
-    operations on the same operands), with the per-frame work done once: the intruder's
-    posed vertices, the own attitude rotation, and each camera's mounting rotation (fixed,
-    computed here once). ``vertices_body_m``: (N, 3) body-axes vertices; ``cameras``: the
+    Gives the boxes of calling :func:`silhouette_box` camera by camera, with the per-frame
+    work done once: the intruder's posed vertices, the own attitude rotation, and each
+    camera's mounting rotation (fixed, computed here once). Distortion-free cameras of one
+    focal length (a :class:`CameraRig`'s) take one compiled pass over the vertices
+    (sim/core/silhouette_kernel.py: the same arithmetic with each dot product summed left to
+    right, so equal to rounding, 1e-12 px, not to the bit); others take numpy camera by camera. ``vertices_body_m``: (N, 3) body-axes vertices; ``cameras``: the
     :class:`CameraConfig` by name (e.g. ``CameraRig().cameras``).
     """
 
@@ -499,13 +501,18 @@ class SilhouetteProjector:
         }
         # Image extent in image coordinates (see silhouette_box), and whether it distorts.
         self._limits = {n: (-c.cx - 0.5, c.width_px - 0.5 - c.cx, -c.cy - 0.5, c.height_px - 0.5 - c.cy, c.has_distortion) for n, c in self.cameras.items()}
-        # One focal length and no distortion (a CameraRig's cameras): all cameras in one product.
+        # One focal length and no distortion (a CameraRig's cameras): all cameras in one pass.
         focals = {c.focal_px for c in self.cameras.values()}
         plain = not any(c.has_distortion for c in self.cameras.values())
-        self._shared_focal = next(iter(focals)) if plain and len(focals) == 1 else None
-        # Per tuple of camera names: their mounting rotations stacked (3k, 3), so that the k
-        # camera rotations mount @ R_cb are one product (row blocks: the same dot products).
-        self._stacked: dict[tuple, np.ndarray] = {}
+        self._shared_focal = float(next(iter(focals))) if plain and len(focals) == 1 else None
+        # Per tuple of camera names: their mounting rotations stacked (3k, 3) and the compiled
+        # pass's output buffer (k, 5).
+        self._stacked: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+        if self._shared_focal is not None:
+            from sim.core.silhouette_kernel import project_extents
+
+            self._project = project_extents
+            self._vertices_c = np.array(self.vertices, dtype=float, order="C")  # a writable copy
 
     def boxes(self, own: AircraftState, intruder: AircraftState, names=None) -> dict[str, SilhouetteBox]:
         """``{camera: SilhouetteBox}`` for the cameras ``names`` (default: all, rig order)."""
@@ -514,36 +521,22 @@ class SilhouetteProjector:
         rot_i = rot_ned_from_body(*np.asarray(intruder.euler_rad, dtype=float).tolist())
         pos_o = np.asarray(own.pos_ned_m, dtype=float)
         pos_i = np.asarray(intruder.pos_ned_m, dtype=float)
-        rel = (self.vertices @ rot_i.T + pos_i) - pos_o
         d = pos_i - pos_o
         rng_m = math.sqrt(float(d @ d))  # = np.linalg.norm(d)
-        k = len(names)
-        if k > 1 and self._shared_focal is not None:
+        if self._shared_focal is not None:
+            # Every camera in one compiled pass over the vertices (sim/core/silhouette_kernel.py).
             stacked = self._stacked.get(names)
             if stacked is None:
-                stacked = self._stacked[names] = np.ascontiguousarray(np.concatenate([self._mount[n] for n in names], axis=0))
-            # All cameras in one product: (3k, 3) @ (3, N), the same per-camera values as
-            # rel @ (mount @ r_cb).T camera by camera (each entry the same three-term dot
-            # product), laid out (k, 3, N) so that every reduction below runs along a
-            # contiguous row of the N vertices.
-            p_cam = ((stacked @ r_cb) @ rel.T).reshape(k, 3, len(rel))
-            z = p_cam[:, 2]
-            # Some vertex at z <= 1e-6 exactly when the least z is (fmin skips NaN, as the
-            # comparison does): one reduction instead of a comparison and a reduction.
-            behind = [v <= 1e-6 for v in np.fmin.reduce(z, axis=1).tolist()]
-            if True not in behind:
-                xy = self._shared_focal * (p_cam[:, :2] / z[:, None])
-                lo, hi = np.minimum.reduce(xy, axis=2).tolist(), np.maximum.reduce(xy, axis=2).tolist()
-                return {n: self._box(n, lo[i], hi[i], rng_m) for i, n in enumerate(names)}
-            # A camera with the intruder (partly) behind it: the others' boxes from the same product.
+                stacked = self._stacked[names] = (np.ascontiguousarray(np.concatenate([self._mount[n] for n in names], axis=0)),
+                                                  np.empty((len(names), 5)))
+            mounts, ext = stacked
+            self._project(self._vertices_c, rot_i, *pos_i.tolist(), *pos_o.tolist(), mounts, r_cb, self._shared_focal, ext)
             out = {}
-            for i, n in enumerate(names):
-                if behind[i]:
-                    out[n] = _behind_box(rng_m)
-                    continue
-                xy = self._shared_focal * (p_cam[i, :2] / z[i])
-                out[n] = self._box(n, np.minimum.reduce(xy, axis=1).tolist(), np.maximum.reduce(xy, axis=1).tolist(), rng_m)
+            for n, (behind, x0, x1, y0, y1) in zip(names, ext.tolist()):
+                out[n] = _behind_box(rng_m) if behind else self._box(n, (x0, y0), (x1, y1), rng_m)
             return out
+        # A distorting camera, or cameras of different focal lengths: numpy, camera by camera.
+        rel = (self.vertices @ rot_i.T + pos_i) - pos_o
         out = {}
         for n in names:
             p_cam = rel @ (self._mount[n] @ r_cb).T
