@@ -455,3 +455,41 @@ def test_frozen_make_and_replaced_are_init_and_replace():
             cls.replaced(cls.make(**full), no_such_field=1.0)
     with pytest.raises(TypeError, match="frozen"):
         with_make(dataclasses.dataclass(type("Loose", (), {"__annotations__": {"x": float}})))
+
+
+def _reference_contrast(app, own_pos, intr_pos, euler):
+    """sim/sensors/appearance.py's contrast as numpy formulas (before its compiled loop): the
+    renderer's face_luminance_kcd on every face, weighted by the camera-facing projected areas."""
+    from sim.core.frames import rot_ned_from_body
+    from sim.sensors.render.scene import face_luminance_kcd, haze_transmittance, sky_luminance_kcd
+
+    cfg = app.scene
+    los = np.asarray(intr_pos, float) - np.asarray(own_pos, float)
+    dist = float(np.linalg.norm(los))
+    u = los / dist
+    l_bg = float(sky_luminance_kcd(cfg, app.light.zenith_kcd, u))
+    n_ned = app.normals_body @ rot_ned_from_body(*euler).T
+    facing = -(n_ned @ u)
+    w = np.where(facing > 0.0, facing * app.areas, 0.0)
+    lum = float(w @ face_luminance_kcd(cfg, app.light, n_ned, app.albedo) / max(float(w.sum()), 1e-12))
+    tau = float(haze_transmittance(dist, cfg.visibility_km))
+    return (lum * tau + l_bg * (1.0 - tau)) / max(l_bg, 1e-12) - 1.0
+
+
+@pytest.mark.parametrize("aircraft", ["ultrastick", "sindy"])
+def test_compiled_contrast_is_the_numpy_formula(aircraft):
+    from sim.sensors.appearance import IntruderAppearance
+    from sim.sensors.render.scene import SceneConfig
+
+    rng = np.random.default_rng(17)
+    for elev, albedo_scale in ((8.0, 1.0), (40.0, 0.6), (75.0, 1.4)):
+        app = IntruderAppearance(dataclasses.replace(SceneConfig(), sun_elevation_deg=elev, intruder_albedo_scale=albedo_scale), aircraft)
+        values = []
+        for _ in range(150):
+            own = rng.uniform([-100, -100, -150], [100, 100, -50])
+            intr = own + rng.normal(size=3) * rng.uniform(10, 800)
+            euler = rng.uniform([-1.2, -0.6, -math.pi], [1.2, 0.6, math.pi]).tolist()
+            got, ref = app.contrast(own, intr, euler), _reference_contrast(app, own, intr, euler)
+            assert got == pytest.approx(ref, rel=1e-12, abs=1e-13)
+            values.append(got)
+        assert np.ptp(values) > 0.05  # the attitude and the line of sight mattered

@@ -9,8 +9,10 @@ detector's errors against them and the analytic sensor can apply the fit.
 * **Contrast** (Weber, signed: negative = darker than the sky): the projected-area weighted
   mean apparent luminance of the intruder's faces turned towards the camera, against the clear
   sky's luminance in the line of sight. Face luminance, sky luminance and haze are the
-  renderer's own models (sim/sensors/render/scene.py ``face_luminance_kcd``,
-  ``sky_luminance_kcd``, ``haze_transmittance``: one implementation); the faces are the flat
+  renderer's own models (sim/sensors/render/scene.py ``face_luminance_kcd``'s formula
+  ``lambertian_luminance_kcd``, compiled for the per-face loop of
+  sim/sensors/appearance_kernel.py; ``sky_luminance_kcd``, ``haze_transmittance``: one
+  implementation); the faces are the flat
   faces of the geometry file's parts (boxes: 6, cylinders: ``CYLINDER_FACETS`` side facets and 2
   caps), so no render mesh is built. Occlusion between parts is not modelled (each camera-facing
   face counts with its full projected area) and clouds behind the intruder are not seen: this is
@@ -96,9 +98,16 @@ class IntruderAppearance:
         self.albedo = albedo * scene.intruder_albedo_scale
         self._uniform = scene.intruder_shading == "uniform"
         # The renderer's scene models, imported here once (lazily: not at module import).
-        from sim.sensors.render.scene import face_luminance_kcd, haze_transmittance, sky_luminance_kcd
+        from sim.sensors.appearance_kernel import weighted_face_luminance
+        from sim.sensors.render.scene import haze_transmittance, sky_luminance_kcd, sun_direction_ned
 
-        self._scene_models = (face_luminance_kcd, haze_transmittance, sky_luminance_kcd)
+        self._scene_models = (haze_transmittance, sky_luminance_kcd)
+        # The compiled per-face loop and its fixed operands (writable, C-ordered copies: one
+        # compiled specialisation): the faces, the sun, the illuminances' halves.
+        self._weighted = weighted_face_luminance
+        self._faces = (np.array(self.normals_body, dtype=float, order="C"), np.array(self.areas, dtype=float), np.array(self.albedo, dtype=float))
+        self._light_terms = (*sun_direction_ned(scene).tolist(), self.light.direct_normal_klx, self.light.diffuse_horizontal_klx * 0.5,
+                             scene.ground_albedo * self.light.global_horizontal_klx * 0.5)
 
     def contrast(self, own_pos_ned_m, intruder_pos_ned_m, intruder_euler_rad) -> float:
         """Weber contrast of the intruder against the clear sky in the line of sight."""
@@ -117,7 +126,7 @@ class IntruderAppearance:
         return self._contrast(own_pos_ned_m, intruder_pos_ned_m, rot), _view_elevation_deg(own_pos_ned_m, intruder_pos_ned_m, rot)
 
     def _contrast(self, own_pos_ned_m, intruder_pos_ned_m, rot_ned_from_body_i) -> float:
-        face_luminance_kcd, haze_transmittance, sky_luminance_kcd = self._scene_models
+        haze_transmittance, sky_luminance_kcd = self._scene_models
         cfg = self.scene
         los = np.asarray(intruder_pos_ned_m, float) - np.asarray(own_pos_ned_m, float)
         dist = float(math.sqrt(los @ los))
@@ -125,13 +134,14 @@ class IntruderAppearance:
             return float("nan")
         u = los / dist
         l_bg = float(sky_luminance_kcd(cfg, self.light.zenith_kcd, u))
-        n_ned = self.normals_body @ rot_ned_from_body_i.T
-        facing = -(n_ned @ u)  # > 0: the face looks back at the camera
-        w = np.where(facing > 0.0, facing * self.areas, 0.0)
         if self._uniform:
             lum = cfg.intruder_uniform_rel * self.light.horizon_mean_kcd
         else:
-            lum = float(w @ face_luminance_kcd(cfg, self.light, n_ned, self.albedo) / max(float(w.sum()), 1e-12))
+            # The faces turned towards the camera, weighted by their projected area (the
+            # compiled loop of sim/sensors/appearance_kernel.py).
+            normals, areas, albedo = self._faces
+            swl, sw = self._weighted(normals, areas, albedo, np.ascontiguousarray(rot_ned_from_body_i, dtype=float), *u.tolist(), *self._light_terms)
+            lum = swl / max(sw, 1e-12)
         tau = float(haze_transmittance(dist, cfg.visibility_km))
         return (lum * tau + l_bg * (1.0 - tau)) / max(l_bg, 1e-12) - 1.0
 

@@ -52,6 +52,7 @@ __all__ = [
     "daylight",
     "sky_luminance_kcd",
     "face_luminance_kcd",
+    "lambertian_luminance_kcd",
     "haze_transmittance",
     "haze_texture",
     "KOSCHMIEDER",
@@ -318,10 +319,19 @@ def face_luminance_kcd(cfg: SceneConfig, light: Daylight, normals_ned, albedo) -
     modelled (the underside of a high wing is already fully shadowed by its own facing)."""
     n = np.asarray(normals_ned, dtype=float)
     s = _sky_constants(cfg).sun_ned
-    n_up = -n[:, 2]
-    e = light.direct_normal_klx * np.maximum(n @ s, 0.0)  # = np.clip(n @ s, 0.0, None)
-    e = e + light.diffuse_horizontal_klx * 0.5 * (1.0 + n_up) + cfg.ground_albedo * light.global_horizontal_klx * 0.5 * (1.0 - n_up)
-    return np.asarray(albedo, dtype=float) * e / math.pi
+    return lambertian_luminance_kcd(n @ s, -n[:, 2], np.asarray(albedo, dtype=float), light.direct_normal_klx,
+                                    light.diffuse_horizontal_klx * 0.5, cfg.ground_albedo * light.global_horizontal_klx * 0.5)
+
+
+def lambertian_luminance_kcd(n_dot_sun, n_up, albedo, direct_normal_klx: float, diffuse_half_klx: float, ground_half_klx: float):
+    """:func:`face_luminance_kcd`'s formula from a face's cosine to the sun ``n_dot_sun``, its
+    normal's up component ``n_up`` and its ``albedo``: numpy arrays, or floats (the intruder's
+    contrast compiles this function with numba, sim/sensors/appearance_kernel.py).
+    ``diffuse_half_klx`` is half the diffuse horizontal illuminance, ``ground_half_klx`` half
+    the ground albedo times the global horizontal illuminance."""
+    e = direct_normal_klx * np.maximum(n_dot_sun, 0.0)  # = np.clip(n @ s, 0.0, None)
+    e = e + diffuse_half_klx * (1.0 + n_up) + ground_half_klx * (1.0 - n_up)
+    return albedo * e / math.pi
 
 
 def _periodic_noise(shape: tuple[int, int], scale_px: tuple[float, float], rng: np.random.Generator) -> np.ndarray:
