@@ -435,7 +435,7 @@ def test_frozen_make_and_replaced_are_init_and_replace():
     from sim.truth import Truth
 
     rng = np.random.default_rng(7)
-    for cls in (SilhouetteBox, Detection, FrameDetections, TrackerFrame, CameraView, PerceptionStep, SensorFrame, TruthView, Truth):
+    for cls in (SilhouetteBox, Detection, FrameDetections, TrackerFrame, CameraView, PerceptionStep, SensorFrame, TruthView, Truth, AircraftState):
         flds = dataclasses.fields(cls)
         full = {f.name: float(rng.normal()) for f in flds}
         # Every field given, and only the ones without a plain default (the rest defaulted).

@@ -6,9 +6,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim.core.frozen import with_make
+
 __all__ = ["AircraftState"]
 
 
+@with_make
 @dataclass(frozen=True)
 class AircraftState:
     """Snapshot of one aircraft (frames in sim/core/frames.py).

@@ -403,7 +403,7 @@ class Aircraft:
         # One array for the four vectors (views of it, read-only: a state is a snapshot).
         a = np.array(r[0:12])
         a.flags.writeable = False
-        return AircraftState(
+        return AircraftState.make(
             t_s=self.t_s,
             pos_ned_m=a[0:3],
             vel_ned_mps=a[3:6],
