@@ -54,23 +54,29 @@ def instantaneous_truth(
     height_m: float,
 ) -> Truth:
     """Truth from the straight-line extrapolation of the relative motion at ``t_s``."""
-    r_traj = rot_ned_from_traj(track_course_rad).T
-    rel_p = r_traj @ (np.asarray(intruder_pos_ned_m, float) - np.asarray(own_pos_ned_m, float))
-    rel_v = r_traj @ (np.asarray(intruder_vel_ned_mps, float) - np.asarray(own_vel_ned_mps, float))
-    vv = float(rel_v @ rel_v)
-    tau = -float(rel_p @ rel_v) / vv if vv > 1e-12 else 0.0
-    p_cpa = rel_p + tau * rel_v
-    px, py, pz = p_cpa.tolist()  # the components as floats, once
+    # On floats: numpy's (3, 3) @ (3,) and 3-vector dot products sum their three terms left to
+    # right, as these do (tests/test_truth.py compares with the matrix form to the bit).
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rot_ned_from_traj(track_course_rad).tolist()  # traj -> NED
+    (pi0, pi1, pi2), (po0, po1, po2) = np.asarray(intruder_pos_ned_m, float).tolist(), np.asarray(own_pos_ned_m, float).tolist()
+    (vi0, vi1, vi2), (vo0, vo1, vo2) = np.asarray(intruder_vel_ned_mps, float).tolist(), np.asarray(own_vel_ned_mps, float).tolist()
+    d0, d1, d2 = pi0 - po0, pi1 - po1, pi2 - po2
+    w0, w1, w2 = vi0 - vo0, vi1 - vo1, vi2 - vo2
+    # Into the trajectory frame: the transpose of traj -> NED.
+    p0, p1, p2 = r00 * d0 + r10 * d1 + r20 * d2, r01 * d0 + r11 * d1 + r21 * d2, r02 * d0 + r12 * d1 + r22 * d2
+    v0, v1, v2 = r00 * w0 + r10 * w1 + r20 * w2, r01 * w0 + r11 * w1 + r21 * w2, r02 * w0 + r12 * w1 + r22 * w2
+    vv = v0 * v0 + v1 * v1 + v2 * v2
+    tau = -(p0 * v0 + p1 * v1 + p2 * v2) / vv if vv > 1e-12 else 0.0
+    px, py, pz = p0 + tau * v0, p1 + tau * v1, p2 + tau * v2
     return Truth.make(
         t_s=float(t_s),
-        range_m=math.sqrt(float(rel_p @ rel_p)),  # = np.linalg.norm (sqrt of the dot product)
+        range_m=math.sqrt(p0 * p0 + p1 * p1 + p2 * p2),  # = np.linalg.norm (sqrt of the dot product)
         ttcpa_s=tau,
         cpa_h=math.hypot(px, pz) / span_m,
         cpa_v=py / span_m,
         cpa_v_h=py / height_m,
         beta_cpa_rad=float(wrap_pi(math.atan2(px, pz))),
-        cpa_distance_m=math.sqrt(float(p_cpa @ p_cpa)),
-        rel_pos_traj_m=tuple(rel_p.tolist()),
+        cpa_distance_m=math.sqrt(px * px + py * py + pz * pz),
+        rel_pos_traj_m=(p0, p1, p2),
     )
 
 

@@ -40,3 +40,31 @@ def test_trajectory_cpa_refines_between_samples():
     assert cpa.distance_m == pytest.approx(5.0)
     assert cpa.horizontal_m == pytest.approx(3.0)
     assert cpa.vertical_m == pytest.approx(4.0)
+
+
+def _matrix_truth(own_p, own_v, intr_p, intr_v, course, span, height):
+    """instantaneous_truth as matrix products (before its float form)."""
+    from sim.core.frames import rot_ned_from_traj
+
+    r = rot_ned_from_traj(course).T
+    rel_p = r @ (np.asarray(intr_p, float) - np.asarray(own_p, float))
+    rel_v = r @ (np.asarray(intr_v, float) - np.asarray(own_v, float))
+    vv = float(rel_v @ rel_v)
+    tau = -float(rel_p @ rel_v) / vv if vv > 1e-12 else 0.0
+    p = rel_p + tau * rel_v
+    return (float(np.linalg.norm(rel_p)), tau, math.hypot(p[0], p[2]) / span, p[1] / span, p[1] / height,
+            math.sqrt(float(p @ p)), tuple(rel_p.tolist()))
+
+
+def test_instantaneous_truth_is_the_matrix_form_to_the_bit():
+    rng = np.random.default_rng(4)
+    for _ in range(2000):
+        own_p, intr_p = rng.normal(size=3) * 200, rng.normal(size=3) * 200
+        own_v, intr_v = rng.normal(size=3) * 20, rng.normal(size=3) * 20
+        course = float(rng.uniform(-math.pi, math.pi))
+        t = instantaneous_truth(1.0, own_p, own_v, intr_p, intr_v, course, 1.27, 0.33)
+        ref = _matrix_truth(own_p, own_v, intr_p, intr_v, course, 1.27, 0.33)
+        assert (t.range_m, t.ttcpa_s, t.cpa_h, t.cpa_v, t.cpa_v_h, t.cpa_distance_m, t.rel_pos_traj_m) == ref
+    # No relative motion: the closest point is now.
+    t = instantaneous_truth(0.0, [0, 0, -100], [20, 0, 0], [50, 0, -100], [20, 0, 0], 0.0, 1.27, 0.33)
+    assert t.ttcpa_s == 0.0 and t.range_m == t.cpa_distance_m == 50.0
