@@ -414,5 +414,5 @@ def frame_records(step: PerceptionStep, *, k_true: float, decided: bool, avoid_p
                     ttcpa_est_s=_f(e.ttcpa_s), cpa_h_est=_f(e.cpa_h), cpa_v_est=_f(e.cpa_v), cpa_v_h_est=_f(e.cpa_v_h),
                     beta_cpa_est_rad=_f(e.beta_cpa_rad), k_est=_f(getattr(e, "k", float("nan"))), crossing=bool(e.crossing),
                 )
-        out.append(FrameRecord.from_fields(row))
+        out.append(FrameRecord.from_dict(row))
     return out

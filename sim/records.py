@@ -15,11 +15,13 @@ import json
 import math
 import operator
 import os
-from dataclasses import MISSING, dataclass, fields
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
+
+from sim.core.frozen import with_make
 
 __all__ = [
     "FrameRecord",
@@ -54,6 +56,7 @@ def json_default(o):
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
+@with_make
 @dataclass(frozen=True)
 class FrameRecord:
     """One row of the per-frame log: one processed camera at one camera tick.
@@ -125,30 +128,10 @@ class FrameRecord:
     own_psi_rad: float | None = None
     bank_cmd_rad: float | None = None
 
-    @classmethod
-    def from_fields(cls, values: dict) -> "FrameRecord":
-        """``FrameRecord(**values)``, built without the frozen ``__init__``'s one
-        ``object.__setattr__`` per field (a frame makes two records of 57 fields): the
-        defaults updated with ``values`` become the record's attributes, in field order. The
-        same checks: a ``TypeError`` for an unknown field or a missing required one."""
-        if not _FRAME_FIELD_SET.issuperset(values):
-            raise TypeError(f"FrameRecord: unknown fields {sorted(values.keys() - _FRAME_FIELD_SET)}")
-        if not values.keys() >= _FRAME_REQUIRED:
-            raise TypeError(f"FrameRecord: missing required fields {sorted(_FRAME_REQUIRED - values.keys())}")
-        attrs = dict(_FRAME_DEFAULTS)
-        attrs.update(values)
-        rec = object.__new__(cls)
-        object.__setattr__(rec, "__dict__", attrs)
-        return rec
-
 
 #: Columns of the per-frame log, in order (the fields of :class:`FrameRecord`).
 FRAME_COLUMNS = [f.name for f in fields(FrameRecord)]
 _FRAME_FIELDS = operator.attrgetter(*FRAME_COLUMNS)
-_FRAME_FIELD_SET = frozenset(FRAME_COLUMNS)
-_FRAME_REQUIRED = frozenset(f.name for f in fields(FrameRecord) if f.default is MISSING and f.default_factory is MISSING)
-# Every field in order, the required ones first set to None (from_fields requires them).
-_FRAME_DEFAULTS = {f.name: (None if f.default is MISSING else f.default) for f in fields(FrameRecord)}
 
 
 def frame_table(records):

@@ -394,7 +394,7 @@ def test_sky_and_face_luminance_fast_paths_are_the_plain_formulas():
             assert np.array_equal(face_luminance_kcd(cfg, light, dirs, albedo), ref)
 
 
-def test_frame_record_from_fields_is_the_dataclass_init():
+def test_frame_record_from_dict_is_the_dataclass_init():
     from sim.records import FRAME_COLUMNS, FrameRecord
 
     rng = np.random.default_rng(5)
@@ -404,14 +404,14 @@ def test_frame_record_from_fields_is_the_dataclass_init():
         row = dict(required)
         for c in rng.choice(optional, size=int(rng.integers(0, len(optional))), replace=False):
             row[str(c)] = float(rng.normal()) if k % 2 else None
-        a, b = FrameRecord(**row), FrameRecord.from_fields(row)
+        a, b = FrameRecord(**row), FrameRecord.from_dict(row)
         assert a == b and list(vars(a).items()) == list(vars(b).items()) and hash(a) == hash(b)
         with pytest.raises(dataclasses.FrozenInstanceError):
             b.t_s = 2.0
     with pytest.raises(TypeError, match="unknown"):
-        FrameRecord.from_fields({**required, "no_such_column": 1.0})
+        FrameRecord.make(**required, no_such_column=1.0)
     with pytest.raises(TypeError, match="missing"):
-        FrameRecord.from_fields({"t_s": 1.0})
+        FrameRecord.make(t_s=1.0)
 
 
 def test_compiled_wrap_pi_is_the_python_one():
@@ -443,6 +443,11 @@ def test_frozen_make_and_replaced_are_init_and_replace():
         for values in (full, required):
             a, b = cls(**values), cls.make(**values)
             assert a == b and hash(a) == hash(b) and repr(a) == repr(b) and vars(a) == vars(b)
+            given = dict(values)
+            c = cls.from_dict(given)
+            assert c == a and list(vars(c).items()) == list(vars(a).items())
+            given[flds[0].name] = "changed"  # the caller's dict is not the instance's
+            assert c == a
             with pytest.raises(dataclasses.FrozenInstanceError):
                 setattr(b, flds[0].name, 1.0)
             change = {flds[-1].name: 42.0}
