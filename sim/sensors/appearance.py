@@ -99,15 +99,14 @@ class IntruderAppearance:
         self._uniform = scene.intruder_shading == "uniform"
         # The renderer's scene models, imported here once (lazily: not at module import).
         from sim.sensors.appearance_kernel import weighted_face_luminance
-        from sim.sensors.render.scene import haze_transmittance, sky_luminance_kcd, sun_direction_ned
+        from sim.sensors.render.scene import haze_transmittance, lambertian_illuminances_klx, sky_luminance_kcd, sun_direction_ned
 
         self._scene_models = (haze_transmittance, sky_luminance_kcd)
         # The compiled per-face loop and its fixed operands (writable, C-ordered copies: one
         # compiled specialisation): the faces, the sun, the illuminances' halves.
         self._weighted = weighted_face_luminance
         self._faces = (np.array(self.normals_body, dtype=float, order="C"), np.array(self.areas, dtype=float), np.array(self.albedo, dtype=float))
-        self._light_terms = (*sun_direction_ned(scene).tolist(), self.light.direct_normal_klx, self.light.diffuse_horizontal_klx * 0.5,
-                             scene.ground_albedo * self.light.global_horizontal_klx * 0.5)
+        self._light_terms = (*sun_direction_ned(scene).tolist(), *lambertian_illuminances_klx(scene, self.light))
 
     def contrast(self, own_pos_ned_m, intruder_pos_ned_m, intruder_euler_rad) -> float:
         """Weber contrast of the intruder against the clear sky in the line of sight."""

@@ -53,6 +53,7 @@ __all__ = [
     "sky_luminance_kcd",
     "face_luminance_kcd",
     "lambertian_luminance_kcd",
+    "lambertian_illuminances_klx",
     "haze_transmittance",
     "haze_texture",
     "KOSCHMIEDER",
@@ -319,16 +320,21 @@ def face_luminance_kcd(cfg: SceneConfig, light: Daylight, normals_ned, albedo) -
     modelled (the underside of a high wing is already fully shadowed by its own facing)."""
     n = np.asarray(normals_ned, dtype=float)
     s = _sky_constants(cfg).sun_ned
-    return lambertian_luminance_kcd(n @ s, -n[:, 2], np.asarray(albedo, dtype=float), light.direct_normal_klx,
-                                    light.diffuse_horizontal_klx * 0.5, cfg.ground_albedo * light.global_horizontal_klx * 0.5)
+    return lambertian_luminance_kcd(n @ s, -n[:, 2], np.asarray(albedo, dtype=float), *lambertian_illuminances_klx(cfg, light))
+
+
+def lambertian_illuminances_klx(cfg: SceneConfig, light: Daylight) -> tuple[float, float, float]:
+    """The illuminances (klx) :func:`lambertian_luminance_kcd` takes for a scene: the sun's
+    direct normal one, half the sky's diffuse horizontal one, and half the ground's (its albedo
+    times the global horizontal illuminance)."""
+    return light.direct_normal_klx, light.diffuse_horizontal_klx * 0.5, cfg.ground_albedo * light.global_horizontal_klx * 0.5
 
 
 def lambertian_luminance_kcd(n_dot_sun, n_up, albedo, direct_normal_klx: float, diffuse_half_klx: float, ground_half_klx: float):
     """:func:`face_luminance_kcd`'s formula from a face's cosine to the sun ``n_dot_sun``, its
     normal's up component ``n_up`` and its ``albedo``: numpy arrays, or floats (the intruder's
-    contrast compiles this function with numba, sim/sensors/appearance_kernel.py).
-    ``diffuse_half_klx`` is half the diffuse horizontal illuminance, ``ground_half_klx`` half
-    the ground albedo times the global horizontal illuminance."""
+    contrast compiles this function with numba, sim/sensors/appearance_kernel.py). The
+    illuminances are :func:`lambertian_illuminances_klx`'s."""
     e = direct_normal_klx * np.maximum(n_dot_sun, 0.0)  # = np.clip(n @ s, 0.0, None)
     e = e + diffuse_half_klx * (1.0 + n_up) + ground_half_klx * (1.0 - n_up)
     return albedo * e / math.pi
