@@ -489,7 +489,8 @@ class SilhouetteProjector:
     camera's mounting rotation (fixed, computed here once). Distortion-free cameras of one
     focal length (a :class:`CameraRig`'s) take one compiled pass over the vertices
     (sim/core/silhouette_kernel.py: the same arithmetic with each dot product summed left to
-    right, so equal to rounding, 1e-12 px, not to the bit); others take numpy camera by camera. ``vertices_body_m``: (N, 3) body-axes vertices; ``cameras``: the
+    right, so equal to rounding, 1e-12 px, not to the bit); others take numpy camera by
+    camera. ``vertices_body_m``: (N, 3) body-axes vertices; ``cameras``: the
     :class:`CameraConfig` by name (e.g. ``CameraRig().cameras``).
     """
 
